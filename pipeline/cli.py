@@ -1,0 +1,105 @@
+"""The ``rbcshear`` command line.
+
+Every subcommand prints a human-readable table by default and exactly one JSON
+object on stdout with ``--json``. Bad input is reported in one line on stderr
+naming the argument, with exit status 2 and no traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import math
+import sys
+
+# Subcommand groups, imported when the parser is built; each module keeps its
+# heavy imports (numba kernels, meshes) inside its handlers so that `--help` is fast.
+COMMAND_MODULES = (
+    "pipeline.commands.factors",
+    "pipeline.commands.reduced",
+    "pipeline.commands.mesh",
+    "pipeline.commands.demo",
+)
+
+
+class OneLineArgumentParser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line and exit status 2."""
+
+    def error(self, message):  # noqa: D401 - argparse API
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _json_safe(value):
+    """NaN/inf become null; numpy scalars and arrays become Python values."""
+    if isinstance(value, dict):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if hasattr(value, "tolist"):
+        return _json_safe(value.tolist())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def print_json(result: dict) -> None:
+    sys.stdout.write(json.dumps(_json_safe(result), indent=2) + "\n")
+
+
+def print_table(result: dict, indent: str = "") -> None:
+    """Flat key/value rendering of a result dict for humans."""
+    for key, value in result.items():
+        if isinstance(value, dict):
+            print(f"{indent}{key}:")
+            print_table(value, indent + "  ")
+        elif isinstance(value, float):
+            print(f"{indent}{key:<24s} {value:.10g}")
+        else:
+            print(f"{indent}{key:<24s} {value}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from pipeline import __version__
+
+    parser = OneLineArgumentParser(
+        prog="rbcshear",
+        description="Red blood cells in shear flow: reduced model, membrane mesh, calibration.")
+    parser.add_argument("--version", action="version", version=f"rbcshear {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND",
+                                parser_class=OneLineArgumentParser)
+    sub.required = True
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name == name:  # a command group not built yet
+                continue
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        result = args.handler(args)
+    except (ValueError, FileNotFoundError, OSError) as exc:
+        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        sys.stderr.write(f"rbcshear {args.command}: error: {message}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write(f"rbcshear {args.command}: interrupted\n")
+        return 130
+    if result is None:
+        return 0
+    if getattr(args, "json", False):
+        print_json(result)
+    else:
+        printer = getattr(args, "printer", None)
+        (printer or print_table)(result)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
