@@ -1,0 +1,191 @@
+"""The three reduced models as parameter holders (spec 1.1–1.3).
+
+Each model validates its inputs (ValueError naming the parameter, its value and what
+is accepted) and builds the flat parameter vector its compiled right-hand side reads.
+
+- :class:`KSModel`: pure Keller–Skalak, fixed ellipsoid, no barrier; closed form.
+- :class:`FixedShapeModel`: fixed ellipsoid with an elastic barrier of reduced height
+  U_e = E0* c0/(γ̇* V*) (spec 1.2); variables (θ, φ).
+- :class:`DeformableModel`: (θ, φ, α13) with a coefficient set (spec 1.3).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from reduced_model import rhs as _rhs
+from reduced_model.coefficients import FIXED_FITS, CoefficientSet
+from reduced_model.potentials import POTENTIAL_FA, potential_code
+
+#: reduced volume V* of the human RBC (spec 0)
+V_STAR = 0.64
+#: η_mb*/η_in* of the deformable model (spec 1.3)
+ETA_MB_OVER_ETA_IN = 3.1
+
+
+def require_finite(name: str, value, *, positive=False, nonnegative=False) -> float:
+    """Validate one scalar parameter; ValueError names it, its value and the range."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number; got {value!r}") from None
+    if not math.isfinite(x):
+        raise ValueError(f"{name} must be finite; got {value!r}")
+    if positive and not x > 0:
+        raise ValueError(f"{name} must be > 0; got {x:g}")
+    if nonnegative and not x >= 0:
+        raise ValueError(f"{name} must be >= 0; got {x:g}")
+    return x
+
+
+def validate_axes(axes) -> tuple[float, float, float]:
+    """Semi-axes (a1, a2, a3) > 0 with a1 > a2 (a1 the long in-plane axis)."""
+    if len(axes) != 3:
+        raise ValueError(f"axes must be three semi-axes a1 a2 a3; got {axes!r}")
+    a1, a2, a3 = (require_finite(n, v, positive=True) for n, v in zip(("a1", "a2", "a3"), axes))
+    if not a1 > a2:
+        raise ValueError(f"axes: a1 must be > a2 (a1 is the long axis in the flow plane); got a1={a1:g}, a2={a2:g}")
+    return a1, a2, a3
+
+
+@dataclass(frozen=True)
+class KSModel:
+    """Pure Keller–Skalak: fixed ellipsoid (a1 > a2 in the flow plane, a3 along the
+    vorticity), effective viscosity ratio η_eff* = η_in* + f3 η_mb*, no barrier."""
+
+    axes: tuple[float, float, float]
+    eta_eff: float = 1.0
+    code: int = field(default=_rhs.MODEL_KS, init=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "axes", validate_axes(self.axes))
+        object.__setattr__(self, "eta_eff", require_finite("eta_eff", self.eta_eff, positive=True))
+
+    @property
+    def factors(self):
+        from reduced_model.shape_factors import ellipsoid_factors
+        return ellipsoid_factors(*self.axes, eta_eff=self.eta_eff)
+
+    def params(self) -> np.ndarray:
+        sf = self.factors
+        p = np.zeros(_rhs.N_FIXED_PARAMS)
+        p[_rhs.P_F0], p[_rhs.P_F1], p[_rhs.P_D] = float(sf.f0), float(sf.f1), float(sf.D)
+        p[_rhs.P_RATIO] = self.axes[0] / self.axes[1]
+        return p
+
+    @property
+    def has_barrier(self) -> bool:
+        return False
+
+
+@dataclass(frozen=True)
+class FixedShapeModel:
+    """Fixed ellipsoid with an elastic barrier (spec 1.2).
+
+    ``U_e`` is the reduced barrier E0* c0/(γ̇* V*). Build from a shear rate with
+    :meth:`from_shear_rate`. ``potential`` is F0, F4 or Fa.
+    """
+
+    axes: tuple[float, float, float]
+    U_e: float
+    potential: str = "F0"
+    eta_eff: float = 1.0
+    #: γ̇* when the model was built from a shear rate (for frequencies per 1/τ), else None
+    shear_rate: float | None = None
+    code: int = field(default=_rhs.MODEL_FIXED, init=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "axes", validate_axes(self.axes))
+        object.__setattr__(self, "eta_eff", require_finite("eta_eff", self.eta_eff, positive=True))
+        object.__setattr__(self, "U_e", require_finite("U_e", self.U_e, nonnegative=True))
+        potential_code(self.potential)
+
+    @classmethod
+    def from_shear_rate(cls, axes, shear_rate, E0=0.2, potential="F0", eta_eff=1.0,
+                        v_star=V_STAR):
+        """U_e = E0* c0 / (γ̇* V*) with c0 = 3 f2/(8π f1) of the ellipsoid (spec 1.2)."""
+        from reduced_model.shape_factors import ellipsoid_factors
+        shear_rate = require_finite("shear_rate", shear_rate, positive=True)
+        E0 = require_finite("E0", E0, nonnegative=True)
+        v_star = require_finite("v_star", v_star, positive=True)
+        sf = ellipsoid_factors(*validate_axes(axes), eta_eff=eta_eff)
+        return cls(axes=axes, U_e=E0 * float(sf.c0) / (shear_rate * v_star),
+                   potential=potential, eta_eff=eta_eff, shear_rate=shear_rate)
+
+    @property
+    def factors(self):
+        from reduced_model.shape_factors import ellipsoid_factors
+        return ellipsoid_factors(*self.axes, eta_eff=self.eta_eff)
+
+    @property
+    def has_barrier(self) -> bool:
+        return self.U_e > 0.0
+
+    def params(self) -> np.ndarray:
+        sf = self.factors
+        p = np.zeros(_rhs.N_FIXED_PARAMS)
+        p[_rhs.P_F0], p[_rhs.P_F1], p[_rhs.P_D] = float(sf.f0), float(sf.f1), float(sf.D)
+        p[_rhs.P_UE] = self.U_e
+        p[_rhs.P_KIND] = potential_code(self.potential)
+        p[_rhs.P_RATIO] = self.axes[0] / self.axes[1]
+        return p
+
+    def with_U_e(self, U_e: float) -> "FixedShapeModel":
+        return FixedShapeModel(self.axes, U_e, self.potential, self.eta_eff, None)
+
+
+@dataclass(frozen=True)
+class DeformableModel:
+    """Deformable cell (spec 1.3): θ, φ and α13 with a coefficient set.
+
+    shear_rate = γ̇* = γ̇τ; eta_in = η_in*; eta_mb = η_mb* (default 3.1 η_in*);
+    potential F0 (F2 sin²φ) or Fa (F2 sin²ϑ); ``fa_shape_term`` adds the α13
+    dependence of sin²ϑ (through a1/a2) to ∂F*/∂α13 (default off, spec 1.3).
+    """
+
+    shear_rate: float
+    eta_in: float
+    eta_mb: float | None = None
+    potential: str = "F0"
+    coefficients: CoefficientSet = FIXED_FITS
+    fa_shape_term: bool = False
+    v_star: float = V_STAR
+    code: int = field(default=_rhs.MODEL_DEFORMABLE, init=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "shear_rate", require_finite("shear_rate", self.shear_rate, positive=True))
+        object.__setattr__(self, "eta_in", require_finite("eta_in", self.eta_in, positive=True))
+        if self.eta_mb is None:
+            object.__setattr__(self, "eta_mb", ETA_MB_OVER_ETA_IN * self.eta_in)
+        object.__setattr__(self, "eta_mb", require_finite("eta_mb", self.eta_mb, nonnegative=True))
+        object.__setattr__(self, "v_star", require_finite("v_star", self.v_star, positive=True))
+        if self.potential not in ("F0", "Fa"):
+            raise ValueError(f"potential of the deformable model must be F0 or Fa; got {self.potential!r}")
+        if self.fa_shape_term and self.potential != "Fa":
+            raise ValueError("fa_shape_term applies only to potential Fa")
+
+    @property
+    def has_barrier(self) -> bool:
+        return bool(np.any(self.coefficients.F2.dense() != 0.0))
+
+    def params(self) -> np.ndarray:
+        p = np.zeros(_rhs.N_DEFORMABLE_PARAMS)
+        p[_rhs.PD_SHEAR] = self.shear_rate
+        p[_rhs.PD_ETA_IN] = self.eta_in
+        p[_rhs.PD_ETA_MB] = self.eta_mb
+        p[_rhs.PD_VSTAR] = self.v_star
+        p[_rhs.PD_ALPHA_MAX] = self.coefficients.alpha13_max
+        p[_rhs.PD_KIND] = potential_code(self.potential)
+        p[_rhs.PD_SHAPE_TERM] = 1.0 if (self.fa_shape_term and p[_rhs.PD_KIND] == POTENTIAL_FA) else 0.0
+        p[_rhs.PD_COEF:] = self.coefficients.dense().ravel()
+        return p
+
+    def with_shear_rate(self, shear_rate: float) -> "DeformableModel":
+        return DeformableModel(shear_rate, self.eta_in, self.eta_mb, self.potential,
+                               self.coefficients, self.fa_shape_term, self.v_star)
+
+    def stiffness(self, alpha13: float = 0.0) -> float:
+        """Relaxation rate of α13 (1/t̃ units) at α13: the stiff eigenvalue magnitude."""
+        return float(_rhs.alpha_relaxation_rate(self.params(), float(alpha13)))

@@ -1,0 +1,227 @@
+"""Observables of a run (spec 1.4): rotation frequencies with standard errors, the
+regime with its confidence, the return map and the swinging statistics.
+
+Conventions: a change of π of an angle is one rotation; frequencies are rotations per
+unit t̃ = γ̇ t ("per γ̇"); multiply by γ̇* for rotations per τ. θ decreases while the
+cell tumbles and φ decreases while the membrane tank-treads, so the rotation counts
+are of downward section crossings (θ = π/2 − nπ, φ = −mπ).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from reduced_model import integrators as _int
+from reduced_model.simulate import Accuracy, Run, frequency_units, run
+
+REGIMES = ("TT", "TB", "locked", "intermittent")
+#: largest p tried when looking for p:q locking on the return map
+MAX_LOCK_PERIOD = 12
+#: a p:q cycle is accepted when |φ_{n+p} − φ_n + qπ| stays below this (rad) on every
+#: measured crossing; intermittent orbits slip by ~π within the run
+LOCK_TOLERANCE = 1e-3
+
+
+@dataclass(frozen=True)
+class Frequency:
+    """Rotation frequency from section-crossing times: f = 1/T with T the slope of a
+    least-squares fit of t_n against n; ``stderr`` from the fit's residuals (0 for an
+    exactly periodic sequence, NaN with fewer than three crossings)."""
+
+    value: float
+    stderr: float
+    crossings: int
+
+
+def crossing_frequency(times: np.ndarray, fallback_rotations: float, duration: float) -> Frequency:
+    """f from crossing times; with fewer than two crossings, the lifted-angle estimate
+    max(0, rotations)/duration (≈ 0 for a bounded angle)."""
+    n = times.size
+    if n >= 3:
+        idx = np.arange(n, dtype=float)
+        coef, res, *_ = np.polyfit(idx, times, 1, full=True)
+        period = coef[0]
+        resid = times - np.polyval(coef, idx)
+        dof = n - 2
+        s2 = float(resid @ resid) / dof if dof > 0 else 0.0
+        se_period = math.sqrt(s2 / float(((idx - idx.mean()) ** 2).sum()))
+        return Frequency(1.0 / period, se_period / period ** 2, n)
+    if n == 2:
+        return Frequency(1.0 / (times[1] - times[0]), math.nan, n)
+    f = max(0.0, fallback_rotations) / duration if duration > 0 else 0.0
+    return Frequency(f, math.nan, n)
+
+
+def return_map(run_: Run) -> np.ndarray:
+    """φ_n (lifted, rad) at the successive crossings θ = π/2 − nπ (spec 1.4)."""
+    return run_.events_of(_int.EV_THETA_SECTION)[:, 2].copy()
+
+
+def detect_locking(phi_n: np.ndarray, max_period: int = MAX_LOCK_PERIOD,
+                   tol: float = LOCK_TOLERANCE):
+    """Smallest p ≤ max_period with φ_{n+p} = φ_n − qπ (q ≥ 1) on every crossing.
+
+    Returns (p, q, residual) or None. Needs at least p + 3 crossings for period p.
+    """
+    for p in range(1, max_period + 1):
+        if phi_n.size < p + 3:
+            break
+        d = phi_n[p:] - phi_n[:-p]
+        q = int(round(-float(np.mean(d)) / math.pi))
+        if q < 1:
+            continue
+        residual = float(np.max(np.abs(d + q * math.pi)))
+        if residual < tol:
+            g = math.gcd(p, q)
+            return p // g, q // g, residual
+    return None
+
+
+def _wrapped_lag(t_from: np.ndarray, t_to: np.ndarray, period: float) -> float:
+    """Mean of (t_to − t_from) over matched periods, wrapped into [−½, ½) of the period,
+    as a fraction of the period (NaN when either list is empty)."""
+    if t_from.size == 0 or t_to.size == 0 or not math.isfinite(period) or period <= 0:
+        return math.nan
+    lags = []
+    for t in t_from:
+        k = int(np.argmin(np.abs(t_to - t)))
+        lag = (t_to[k] - t) / period
+        lags.append(lag - math.floor(lag + 0.5))
+    # average on the circle so that lags near ±½ do not cancel
+    z = np.mean(np.exp(2j * math.pi * np.asarray(lags)))
+    return float(np.angle(z) / (2 * math.pi))
+
+
+@dataclass
+class Classification:
+    """Regime and observables of one run (spec 1.4). Frequencies are per γ̇."""
+
+    regime: str
+    ratio: list | None
+    f_theta: float
+    f_phi: float
+    f_theta_stderr: float
+    f_phi_stderr: float
+    rotation_number: float          # f_theta / f_phi (NaN when f_phi = 0)
+    rotation_number_stderr: float
+    theta_rotations: int            # θ-section crossings counted
+    phi_rotations: int              # φ-section crossings counted
+    decided_by: str                 # "counts", "return map" or "B (no barrier)"
+    swinging: dict = field(default_factory=dict)
+    shear_rate: float = math.nan    # γ̇* (NaN when the model has none)
+    lock_residual: float = math.nan
+    method: str = ""
+    status: str = "ok"
+    n_steps: int = 0
+    measured_time: float = 0.0
+
+    @property
+    def f_theta_per_tau(self) -> float:
+        return self.f_theta * self.shear_rate
+
+    @property
+    def f_phi_per_tau(self) -> float:
+        return self.f_phi * self.shear_rate
+
+    def as_dict(self) -> dict:
+        d = asdict(self)
+        d["f_theta_per_tau"] = self.f_theta_per_tau
+        d["f_phi_per_tau"] = self.f_phi_per_tau
+        return d
+
+
+def swinging_statistics(run_: Run, f_phi: float) -> dict:
+    """Means and peak-to-peak amplitudes of θ, φ, α13 over the measurement; in TT the
+    period T_tt = 1/f_phi (φ advances by π per swing) and the lags
+    t_Δ^max = t(α13 max) − t(θ max), t_Δ^min likewise, as fractions of T_tt."""
+    s = run_.summary
+    stats = {
+        "theta_mean": float(s[_int.S_MEAN_THETA]),
+        "theta_amplitude": float(s[_int.S_MAX_THETA] - s[_int.S_MIN_THETA]),
+        "phi_mean": float(s[_int.S_MEAN_PHI]),
+        "phi_amplitude": float(s[_int.S_MAX_PHI] - s[_int.S_MIN_PHI]),
+        "alpha13_mean": float(s[_int.S_MEAN_ALPHA]),
+        "alpha13_amplitude": float(s[_int.S_MAX_ALPHA] - s[_int.S_MIN_ALPHA]),
+        "alpha13_max": float(s[_int.S_MAX_ALPHA]),
+        "alpha13_min": float(s[_int.S_MIN_ALPHA]),
+    }
+    period = 1.0 / f_phi if f_phi > 0 else math.nan
+    stats["T_tt"] = period
+    t_th_max = run_.events_of(_int.EV_THETA_MAX)[:, 0]
+    t_th_min = run_.events_of(_int.EV_THETA_MIN)[:, 0]
+    t_al_max = run_.events_of(_int.EV_ALPHA_MAX)[:, 0]
+    t_al_min = run_.events_of(_int.EV_ALPHA_MIN)[:, 0]
+    stats["t_delta_max"] = _wrapped_lag(t_th_max, t_al_max, period)
+    stats["t_delta_min"] = _wrapped_lag(t_th_min, t_al_min, period)
+    return stats
+
+
+def classify_run(run_: Run) -> Classification:
+    """Regime of a finished run (spec 1.4).
+
+    - no barrier (U_e = 0): decided by B (TT for B > 1, TB for B < 1), because φ then
+      drifts even while the cell tumbles;
+    - θ rotates and φ stays bounded: TB; φ rotates and θ bounded: TT;
+    - both rotate: p:q locked when the θ-section return map has a p-cycle
+      φ_{n+p} = φ_n − qπ, otherwise intermittent.
+    A rotating angle is one whose section was crossed at least twice in the measurement.
+    """
+    model = run_.model
+    s = run_.summary
+    duration = run_.duration
+    th_events = run_.events_of(_int.EV_THETA_SECTION)
+    ph_events = run_.events_of(_int.EV_PHI_SECTION)
+    d_theta = (s[_int.S_THETA_START] - run_.y_final[0]) / math.pi
+    d_phi = (s[_int.S_PHI_START] - run_.y_final[1]) / math.pi
+    ft = crossing_frequency(th_events[:, 0], d_theta, duration)
+    fp = crossing_frequency(ph_events[:, 0], d_phi, duration)
+    theta_rot = ft.crossings >= 2
+    phi_rot = fp.crossings >= 2
+    ratio = None
+    lock_residual = math.nan
+    decided_by = "counts"
+    if not model.has_barrier and hasattr(model, "factors"):
+        b = float(model.factors.B)
+        regime = "TT" if b > 1.0 else "TB"
+        decided_by = "B (no barrier)"
+    elif theta_rot and phi_rot:
+        lock = detect_locking(return_map(run_))
+        decided_by = "return map"
+        if lock is not None:
+            regime = "locked"
+            ratio = [lock[0], lock[1]]
+            lock_residual = lock[2]
+        else:
+            regime = "intermittent"
+    elif theta_rot:
+        regime = "TB"
+    elif phi_rot:
+        regime = "TT"
+    else:  # neither completed two rotations: the faster-drifting angle decides
+        regime = "TT" if abs(d_phi) >= abs(d_theta) else "TB"
+        decided_by = "drift (no complete rotation: extend t_measure)"
+    if fp.value > 0:
+        rho = ft.value / fp.value
+        rel = 0.0
+        for f in (ft, fp):
+            if f.value > 0 and math.isfinite(f.stderr):
+                rel += (f.stderr / f.value) ** 2
+        rho_se = rho * math.sqrt(rel) if rel > 0 or (math.isfinite(ft.stderr) and math.isfinite(fp.stderr)) else math.nan
+    else:
+        rho, rho_se = math.nan, math.nan
+    return Classification(
+        regime=regime, ratio=ratio, f_theta=ft.value, f_phi=fp.value,
+        f_theta_stderr=ft.stderr, f_phi_stderr=fp.stderr,
+        rotation_number=rho, rotation_number_stderr=rho_se,
+        theta_rotations=ft.crossings, phi_rotations=fp.crossings, decided_by=decided_by,
+        swinging=swinging_statistics(run_, fp.value), shear_rate=frequency_units(model),
+        lock_residual=lock_residual, method=run_.method_name,
+        status=_int.STATUS_MESSAGES[run_.status], n_steps=int(s[_int.S_N_STEPS]),
+        measured_time=duration)
+
+
+def classify(model, accuracy: Accuracy = Accuracy(), initial=None) -> Classification:
+    """Integrate ``model`` and classify its regime (spec 1.4)."""
+    return classify_run(run(model, accuracy, initial))

@@ -1,0 +1,152 @@
+"""Right-hand sides of the reduced model (spec 1.1–1.3), one per model.
+
+State vector y = (θ, φ, α13), always of length 3 so that one integrator serves all
+models; time is t̃ = γ̇ t (derivatives are d/dt̃). Angles in radians, lifted (never
+wrapped). Each model reads a flat float64 parameter vector whose layout is given
+by the ``P_*`` index constants below; :mod:`reduced_model.models` builds them.
+
+- KS (pure Keller–Skalak, spec 1.1):   dθ/dt̃ = ½(−1 + B cos 2θ),
+  dφ/dt̃ = −cos 2θ / (2 f1 D), α13 fixed.
+- fixed shape with barrier (spec 1.2): dφ/dt̃ = −[U_e s'(φ) + cos 2θ]/(2 f1 D),
+  dθ/dt̃ = ½(−1 + f0 f1 cos 2θ) − f0 dφ/dt̃, α13 fixed; U_e = E0* c0/(γ̇* V*).
+- deformable (spec 1.3): the same two equations with every coefficient taken at
+  the current α13, plus
+  dα13/dt̃ = [1 − (α13/α13_max)²]·[−(A0/γ̇*) ∂F*/∂α13 + A1 sin 2θ].
+"""
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from reduced_model.coefficients import MAX_DEGREE, poly_curvature, poly_value_and_slope
+from reduced_model.potentials import POTENTIAL_FA, barrier_profile
+
+MODEL_KS = 0
+MODEL_FIXED = 1
+MODEL_DEFORMABLE = 2
+MODEL_NAMES = {MODEL_KS: "ks", MODEL_FIXED: "fixed", MODEL_DEFORMABLE: "deformable"}
+
+# --- fixed-shape / KS parameter layout ---------------------------------------
+P_F0, P_F1, P_D, P_UE, P_KIND, P_RATIO = range(6)
+N_FIXED_PARAMS = 6
+
+# --- deformable parameter layout ---------------------------------------------
+(PD_SHEAR, PD_ETA_IN, PD_ETA_MB, PD_VSTAR, PD_ALPHA_MAX, PD_KIND,
+ PD_SHAPE_TERM) = range(7)
+PD_COEF = 7  # start of the dense (5, MAX_DEGREE+1) coefficient block, row-major
+N_COEF_ROW = MAX_DEGREE + 1
+N_DEFORMABLE_PARAMS = PD_COEF + 5 * N_COEF_ROW
+ROW_F1, ROW_F2, ROW_ALPHA12, ROW_SHAPE_F2, ROW_SHAPE_F3 = range(5)
+
+
+@numba.njit(cache=True, inline="always")
+def rhs_ks(y, p, dydt):
+    """Pure Keller–Skalak (spec 1.1): B = f0 (f1 + 1/(f1 D))."""
+    f0 = p[P_F0]
+    f1 = p[P_F1]
+    d = p[P_D]
+    b = f0 * (f1 + 1.0 / (f1 * d))
+    c2t = np.cos(2.0 * y[0])
+    dydt[0] = 0.5 * (-1.0 + b * c2t)
+    dydt[1] = -c2t / (2.0 * f1 * d)
+    dydt[2] = 0.0
+
+
+@numba.njit(cache=True, inline="always")
+def rhs_fixed(y, p, dydt):
+    """Fixed shape with an elastic barrier (spec 1.2, Skotheim–Secomb)."""
+    f0 = p[P_F0]
+    f1 = p[P_F1]
+    d = p[P_D]
+    s, ds_dphi, ds_dr = barrier_profile(int(p[P_KIND]), y[1], p[P_RATIO])
+    c2t = np.cos(2.0 * y[0])
+    dphi = -(p[P_UE] * ds_dphi + c2t) / (2.0 * f1 * d)
+    dydt[1] = dphi
+    dydt[0] = 0.5 * (-1.0 + f0 * f1 * c2t) - f0 * dphi
+    dydt[2] = 0.0
+
+
+@numba.njit(cache=True, inline="always")
+def coef_row(p, row):
+    start = PD_COEF + row * N_COEF_ROW
+    return p[start:start + N_COEF_ROW]
+
+
+@numba.njit(cache=True, inline="always")
+def deformable_free_energy(p, alpha, phi):
+    """F*(α13, φ) = F1*(α13) + F2*(α13) s(φ, r(α13)) and its partial derivatives (spec 1.3).
+
+    Returns (F, ∂F/∂φ, ∂F/∂α13, r) in units μR0², with r = a1/a2 = (1+α12)/(1−α12).
+    For Fa, the dependence of s on α13 through r enters ∂F/∂α13 only when the
+    shape-term switch is on (the default leaves it out; spec 1.3).
+    """
+    f1v, f1s = poly_value_and_slope(coef_row(p, ROW_F1), alpha)
+    f2v, f2s = poly_value_and_slope(coef_row(p, ROW_F2), alpha)
+    a12, a12s = poly_value_and_slope(coef_row(p, ROW_ALPHA12), alpha)
+    r = (1.0 + a12) / (1.0 - a12)
+    kind = int(p[PD_KIND])
+    s, ds_dphi, ds_dr = barrier_profile(kind, phi, r)
+    dF_dalpha = f1s + f2s * s
+    if kind == POTENTIAL_FA and p[PD_SHAPE_TERM] != 0.0:
+        dr_dalpha = 2.0 / ((1.0 - a12) * (1.0 - a12)) * a12s
+        dF_dalpha += f2v * ds_dr * dr_dalpha
+    return f1v + f2v * s, f2v * ds_dphi, dF_dalpha, r
+
+
+@numba.njit(cache=True, inline="always")
+def shape_equation_rates(p):
+    """(A0, A1) of the shape equation (spec 1.3)."""
+    den = 32.0 + 23.0 * p[PD_ETA_IN] + 16.0 * p[PD_ETA_MB]
+    return 45.0 / (2.0 * np.pi * den * p[PD_VSTAR]), 60.0 / den
+
+
+@numba.njit(cache=True, inline="always")
+def rhs_deformable(y, p, dydt):
+    """Deformable cell (spec 1.3): θ, φ with coefficients at the current α13, and α13."""
+    alpha = y[2]
+    shear = p[PD_SHEAR]
+    F, dF_dphi, dF_dalpha, r = deformable_free_energy(p, alpha, y[1])
+    f0 = 2.0 / (r + 1.0 / r)
+    f1 = 0.5 * (r - 1.0 / r)
+    f2, _ = poly_value_and_slope(coef_row(p, ROW_SHAPE_F2), alpha)
+    f3, _ = poly_value_and_slope(coef_row(p, ROW_SHAPE_F3), alpha)
+    c0 = 3.0 * f2 / (8.0 * np.pi * f1)
+    d = 1.0 + f2 * (p[PD_ETA_IN] - 1.0) + f2 * f3 * p[PD_ETA_MB]
+    c2t = np.cos(2.0 * y[0])
+    dphi = -(c0 / (shear * p[PD_VSTAR]) * dF_dphi + c2t) / (2.0 * f1 * d)
+    dydt[1] = dphi
+    dydt[0] = 0.5 * (-1.0 + f0 * f1 * c2t) - f0 * dphi
+    a0, a1 = shape_equation_rates(p)
+    ratio = alpha / p[PD_ALPHA_MAX]
+    dydt[2] = (1.0 - ratio * ratio) * (-(a0 / shear) * dF_dalpha + a1 * np.sin(2.0 * y[0]))
+
+
+@numba.njit(cache=True)
+def rhs(model, y, p, dydt):
+    """Dispatch to the right-hand side of ``model`` (MODEL_KS, MODEL_FIXED, MODEL_DEFORMABLE)."""
+    if model == MODEL_FIXED:
+        rhs_fixed(y, p, dydt)
+    elif model == MODEL_DEFORMABLE:
+        rhs_deformable(y, p, dydt)
+    else:
+        rhs_ks(y, p, dydt)
+
+
+@numba.njit(cache=True)
+def alpha_relaxation_rate(p, alpha):
+    """Stiffness of the α13 equation: |∂(dα13/dt̃)/∂α13| ≈ [1 − (α13/α13_max)²]
+    (A0/γ̇*) (|F1*''| + |F2*''|) at α13 (1/t̃ units; the barrier term bounded by its height).
+
+    It grows like 1/γ̇*; explicit steps are stable only for h ≲ 3/rate.
+    """
+    a0, _ = shape_equation_rates(p)
+    curv = abs(poly_curvature(coef_row(p, ROW_F1), alpha)) + abs(poly_curvature(coef_row(p, ROW_F2), alpha))
+    ratio = alpha / p[PD_ALPHA_MAX]
+    return (1.0 - ratio * ratio) * a0 / p[PD_SHEAR] * curv
+
+
+def rhs_numpy(model: int, y, p) -> np.ndarray:
+    """Convenience: dy/dt̃ as a new array (for tests and scipy comparisons)."""
+    out = np.empty(3)
+    rhs(model, np.asarray(y, dtype=float), np.asarray(p, dtype=float), out)
+    return out
