@@ -43,7 +43,7 @@ def _json_safe(value):
 
 
 def print_json(result: dict) -> None:
-    sys.stdout.write(json.dumps(_json_safe(result), indent=2) + "\n")
+    sys.stdout.write(json.dumps(_json_safe(result), indent=2, ensure_ascii=False) + "\n")
 
 
 def print_table(result: dict, indent: str = "") -> None:

@@ -102,7 +102,7 @@ FIXED_FITS = CoefficientSet(
 )
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def poly_value_and_slope(dense_row, a):
     """Horner evaluation of p(a) and p'(a) from a dense row (coefficients by power)."""
     n = dense_row.shape[0]
@@ -114,7 +114,7 @@ def poly_value_and_slope(dense_row, a):
     return value, slope
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def poly_curvature(dense_row, a):
     """p''(a) from a dense row (used for the stiffness estimate of the α13 equation)."""
     n = dense_row.shape[0]

@@ -652,3 +652,22 @@ def integrate_samples(model, p, y0, t_samples, method, h_init, rtol, atol, h_max
         for j in range(3):
             out[k, j] = y[j]
     return STATUS_OK, steps, counters[0]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def integrate_fixed_steps(method, model, p, y0, h, n_steps, out):
+    """n_steps steps of constant size h of any method, without error control (the
+    Rosenbrock Jacobian is refreshed every step). Writes the final state into ``out``.
+    Used to measure each method's convergence order."""
+    K, V, jac, lu = _new_work()
+    y = V[3]
+    f = V[4]
+    for j in range(3):
+        y[j] = y0[j]
+    for _ in range(n_steps):
+        rhs(model, y, p, f)
+        if method == METHOD_ROSENBROCK:
+            _jacobian_fd(model, p, y, f, jac, V[0], V[1])
+        substep(method, model, p, y, f, h, K, V, jac, lu, out)
+        for j in range(3):
+            y[j] = out[j]

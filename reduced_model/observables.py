@@ -36,8 +36,8 @@ class Frequency:
 
 
 def crossing_frequency(times: np.ndarray, fallback_rotations: float, duration: float) -> Frequency:
-    """f from crossing times; with fewer than two crossings, the lifted-angle estimate
-    max(0, rotations)/duration (≈ 0 for a bounded angle)."""
+    """f from crossing times; 0 when no section was crossed; with one crossing, the
+    lifted-angle estimate max(0, rotations)/duration."""
     n = times.size
     if n >= 3:
         idx = np.arange(n, dtype=float)
@@ -50,6 +50,8 @@ def crossing_frequency(times: np.ndarray, fallback_rotations: float, duration: f
         return Frequency(1.0 / period, se_period / period ** 2, n)
     if n == 2:
         return Frequency(1.0 / (times[1] - times[0]), math.nan, n)
+    if n == 0:  # no section crossed: the angle did not rotate in the measurement
+        return Frequency(0.0, math.nan, n)
     f = max(0.0, fallback_rotations) / duration if duration > 0 else 0.0
     return Frequency(f, math.nan, n)
 
@@ -202,21 +204,33 @@ def classify_run(run_: Run) -> Classification:
     else:  # neither completed two rotations: the faster-drifting angle decides
         regime = "TT" if abs(d_phi) >= abs(d_theta) else "TB"
         decided_by = "drift (no complete rotation: extend t_measure)"
+    if regime == "TB" and th_events.shape[0] >= 2 and ph_events.shape[0] >= 1:
+        # φ drifting while the cell tumbles crosses its sections irregularly; its mean
+        # rate over whole tumbling periods (θ's clock) is exact when U_e = 0, where
+        # dφ/dt̃ depends on θ alone
+        span = th_events[-1, 0] - th_events[0, 0]
+        fp = Frequency(max(0.0, -(th_events[-1, 2] - th_events[0, 2]) / math.pi / span),
+                       fp.stderr, fp.crossings)
     if fp.value > 0:
         rho = ft.value / fp.value
-        rel = 0.0
-        for f in (ft, fp):
-            if f.value > 0 and math.isfinite(f.stderr):
-                rel += (f.stderr / f.value) ** 2
-        rho_se = rho * math.sqrt(rel) if rel > 0 or (math.isfinite(ft.stderr) and math.isfinite(fp.stderr)) else math.nan
+        terms = [(f.stderr / f.value) ** 2 for f in (ft, fp) if f.value > 0]
+        rho_se = rho * math.sqrt(sum(terms)) if terms and all(map(math.isfinite, terms)) else math.nan
     else:
         rho, rho_se = math.nan, math.nan
+    swing = swinging_statistics(run_, fp.value)
+    # a rotating angle has no swing: its mean and peak-to-peak are not reported
+    if ft.crossings >= 2 or regime in ("locked", "intermittent"):
+        swing["theta_mean"] = swing["theta_amplitude"] = math.nan
+    if fp.crossings >= 2 or regime in ("locked", "intermittent"):
+        swing["phi_mean"] = swing["phi_amplitude"] = math.nan
+    if regime != "TT":
+        swing["T_tt"] = swing["t_delta_max"] = swing["t_delta_min"] = math.nan
     return Classification(
         regime=regime, ratio=ratio, f_theta=ft.value, f_phi=fp.value,
         f_theta_stderr=ft.stderr, f_phi_stderr=fp.stderr,
         rotation_number=rho, rotation_number_stderr=rho_se,
         theta_rotations=ft.crossings, phi_rotations=fp.crossings, decided_by=decided_by,
-        swinging=swinging_statistics(run_, fp.value), shear_rate=frequency_units(model),
+        swinging=swing, shear_rate=frequency_units(model),
         lock_residual=lock_residual, method=run_.method_name,
         status=_int.STATUS_MESSAGES[run_.status], n_steps=int(s[_int.S_N_STEPS]),
         measured_time=duration)

@@ -31,7 +31,7 @@ def potential_code(name: str) -> int:
         raise ValueError(f"potential must be one of F0, F4, Fa; got {name!r}") from None
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def barrier_profile(kind, phi, r):
     """(s, ds/dφ, ds/dr) of the unit-height barrier ``kind`` at phase φ (rad), r = a1/a2."""
     sp = np.sin(phi)
@@ -50,7 +50,7 @@ def barrier_profile(kind, phi, r):
     return s2 / den, r * r * sin2phi * inv_den2, -2.0 * r * s2 * c2 * inv_den2
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _barrier_array(kind, phi, r, s, ds_dphi, ds_dr):
     for i in range(phi.shape[0]):
         s[i], ds_dphi[i], ds_dr[i] = barrier_profile(kind, phi[i], r[i])

@@ -39,7 +39,7 @@ N_DEFORMABLE_PARAMS = PD_COEF + 5 * N_COEF_ROW
 ROW_F1, ROW_F2, ROW_ALPHA12, ROW_SHAPE_F2, ROW_SHAPE_F3 = range(5)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def rhs_ks(y, p, dydt):
     """Pure Keller–Skalak (spec 1.1): B = f0 (f1 + 1/(f1 D))."""
     f0 = p[P_F0]
@@ -52,7 +52,7 @@ def rhs_ks(y, p, dydt):
     dydt[2] = 0.0
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def rhs_fixed(y, p, dydt):
     """Fixed shape with an elastic barrier (spec 1.2, Skotheim–Secomb)."""
     f0 = p[P_F0]
@@ -66,13 +66,13 @@ def rhs_fixed(y, p, dydt):
     dydt[2] = 0.0
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def coef_row(p, row):
     start = PD_COEF + row * N_COEF_ROW
     return p[start:start + N_COEF_ROW]
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def deformable_free_energy(p, alpha, phi):
     """F*(α13, φ) = F1*(α13) + F2*(α13) s(φ, r(α13)) and its partial derivatives (spec 1.3).
 
@@ -93,14 +93,14 @@ def deformable_free_energy(p, alpha, phi):
     return f1v + f2v * s, f2v * ds_dphi, dF_dalpha, r
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def shape_equation_rates(p):
     """(A0, A1) of the shape equation (spec 1.3)."""
     den = 32.0 + 23.0 * p[PD_ETA_IN] + 16.0 * p[PD_ETA_MB]
     return 45.0 / (2.0 * np.pi * den * p[PD_VSTAR]), 60.0 / den
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def rhs_deformable(y, p, dydt):
     """Deformable cell (spec 1.3): θ, φ with coefficients at the current α13, and α13."""
     alpha = y[2]
@@ -121,7 +121,7 @@ def rhs_deformable(y, p, dydt):
     dydt[2] = (1.0 - ratio * ratio) * (-(a0 / shear) * dF_dalpha + a1 * np.sin(2.0 * y[0]))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def rhs(model, y, p, dydt):
     """Dispatch to the right-hand side of ``model`` (MODEL_KS, MODEL_FIXED, MODEL_DEFORMABLE)."""
     if model == MODEL_FIXED:
@@ -132,7 +132,7 @@ def rhs(model, y, p, dydt):
         rhs_ks(y, p, dydt)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def alpha_relaxation_rate(p, alpha):
     """Stiffness of the α13 equation: |∂(dα13/dt̃)/∂α13| ≈ [1 − (α13/α13_max)²]
     (A0/γ̇*) (|F1*''| + |F2*''|) at α13 (1/t̃ units; the barrier term bounded by its height).
