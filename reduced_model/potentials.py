@@ -50,6 +50,20 @@ def barrier_profile(kind, phi, r):
     return s2 / den, r * r * sin2phi * inv_den2, -2.0 * r * s2 * c2 * inv_den2
 
 
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def barrier_slope(kind, phi, r):
+    """ds/dφ alone, with the fewest transcendental calls (the fixed-shape hot path):
+    F0: sin 2φ; F4: (1 − cos 2φ) sin 2φ; Fa: r² sin 2φ / den², den = ½(1−c) + ½r²(1+c)."""
+    s2p = np.sin(2.0 * phi)
+    if kind == POTENTIAL_F0:
+        return s2p
+    c2p = np.cos(2.0 * phi)
+    if kind == POTENTIAL_F4:
+        return (1.0 - c2p) * s2p
+    den = 0.5 * (1.0 - c2p) + 0.5 * r * r * (1.0 + c2p)
+    return r * r * s2p / (den * den)
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _barrier_array(kind, phi, r, s, ds_dphi, ds_dr):
     for i in range(phi.shape[0]):

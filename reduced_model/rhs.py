@@ -19,7 +19,7 @@ import numba
 import numpy as np
 
 from reduced_model.coefficients import MAX_DEGREE, poly_curvature, poly_value_and_slope
-from reduced_model.potentials import POTENTIAL_FA, barrier_profile
+from reduced_model.potentials import POTENTIAL_FA, barrier_profile, barrier_slope
 
 MODEL_KS = 0
 MODEL_FIXED = 1
@@ -58,7 +58,7 @@ def rhs_fixed(y, p, dydt):
     f0 = p[P_F0]
     f1 = p[P_F1]
     d = p[P_D]
-    s, ds_dphi, ds_dr = barrier_profile(int(p[P_KIND]), y[1], p[P_RATIO])
+    ds_dphi = barrier_slope(int(p[P_KIND]), y[1], p[P_RATIO])
     c2t = np.cos(2.0 * y[0])
     dphi = -(p[P_UE] * ds_dphi + c2t) / (2.0 * f1 * d)
     dydt[1] = dphi

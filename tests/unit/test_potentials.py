@@ -29,6 +29,13 @@ def test_barrier_derivatives_match_finite_differences(phi, r, name):
     assert ds_dr == pytest.approx(fd_r, abs=1e-7)
 
 
+@settings(max_examples=60, deadline=None)
+@given(phi=st.floats(-4.0, 4.0), r=st.floats(1.05, 20.0), name=st.sampled_from(POTENTIALS))
+def test_fast_barrier_slope_equals_the_profile_derivative(phi, r, name):
+    from reduced_model.potentials import POTENTIAL_CODES, barrier_slope
+    assert barrier_slope(POTENTIAL_CODES[name], phi, r) == pytest.approx(barrier(name, phi, r)[1], rel=1e-12, abs=1e-13)
+
+
 @pytest.mark.parametrize("name", POTENTIALS)
 def test_barrier_has_unit_height_minimum_at_rest_and_period_pi(name):
     r = 3.5
