@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -63,7 +64,7 @@ class KSModel:
         object.__setattr__(self, "axes", validate_axes(self.axes))
         object.__setattr__(self, "eta_eff", require_finite("eta_eff", self.eta_eff, positive=True))
 
-    @property
+    @cached_property
     def factors(self):
         from reduced_model.shape_factors import ellipsoid_factors
         return ellipsoid_factors(*self.axes, eta_eff=self.eta_eff)
@@ -114,7 +115,7 @@ class FixedShapeModel:
         return cls(axes=axes, U_e=E0 * float(sf.c0) / (shear_rate * v_star),
                    potential=potential, eta_eff=eta_eff, shear_rate=shear_rate)
 
-    @property
+    @cached_property
     def factors(self):
         from reduced_model.shape_factors import ellipsoid_factors
         return ellipsoid_factors(*self.axes, eta_eff=self.eta_eff)
@@ -133,7 +134,11 @@ class FixedShapeModel:
         return p
 
     def with_U_e(self, U_e: float) -> "FixedShapeModel":
-        return FixedShapeModel(self.axes, U_e, self.potential, self.eta_eff, None)
+        """The same shape and viscosity with another barrier (shape factors reused)."""
+        other = FixedShapeModel(self.axes, U_e, self.potential, self.eta_eff, None)
+        if "factors" in self.__dict__:
+            other.__dict__["factors"] = self.__dict__["factors"]
+        return other
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,186 @@
+"""Speed of the reduced model against scipy's solve_ivp, side by side in one run.
+
+Prints tables (medians after compilation; the machine and its load are printed too):
+1. ns per step per trajectory for each model and method, one core and both cores;
+2. scipy solve_ivp (RK45, DOP853) per step on the same problem, as a ratio;
+3. wall time at matched accuracy: our compiled DOP853 against scipy's DOP853, each at the
+   tolerance that reaches the same error against a converged reference;
+4. the searches (1:1 window edges, deformable transitions), when available.
+
+Run: .venv/bin/python benchmarks/bench_reduced.py [--quick]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import time
+
+import numba
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from reduced_model import integrators as I
+from reduced_model.models import DeformableModel, FixedShapeModel
+from reduced_model.rhs import rhs_numpy
+from reduced_model.simulate import Accuracy, run, trajectory
+
+FIXED = FixedShapeModel((1.0, 0.25, 1.0), 0.78)    # 1:1 locked: both angles rotate
+DEFORMABLE = DeformableModel(0.2, 0.5)
+
+
+def median_time(fn, repeat=5):
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def machine() -> str:
+    load = os.getloadavg()
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            names = [l.split(":", 1)[1].strip() for l in fh if l.startswith("model name")]
+            cpu = names[0] if names else cpu
+    except OSError:
+        pass
+    return (f"{cpu}; {os.cpu_count()} cores; numba {numba.__version__}, numpy {np.__version__}; "
+            f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
+
+
+@numba.njit(parallel=True, cache=True)
+def _many_fixed_steps(method, f_rhs, params, y0, h, n_steps, out):
+    for i in numba.prange(params.shape[0]):
+        I.integrate_fixed_steps_with(method, f_rhs, params[i], y0, h, n_steps, out[i])
+
+
+def per_step_table(quick: bool):
+    rows = []
+    n_steps = 200_000 if quick else 1_000_000
+    for name, model in (("fixed", FIXED), ("deformable", DEFORMABLE)):
+        f_rhs = I.rhs_function(model.code)
+        p = model.params()
+        for method in ("rk4", "dopri5", "dop853"):
+            code = I.METHOD_CODES[method]
+            out = np.empty(3)
+            h = 0.02 if model is DEFORMABLE else 0.05
+            I.integrate_fixed_steps_with(code, f_rhs, p, np.zeros(3), h, 10, out)
+            t1 = median_time(lambda: I.integrate_fixed_steps_with(code, f_rhs, p, np.zeros(3), h, n_steps, out))
+            # both cores: as many independent trajectories as threads, each n_steps/threads
+            threads = numba.get_num_threads()
+            params = np.tile(p, (threads * 4, 1))
+            outs = np.empty((params.shape[0], 3))
+            per = n_steps // 4
+            _many_fixed_steps(code, f_rhs, params, np.zeros(3), h, 10, outs)
+            t2 = median_time(lambda: _many_fixed_steps(code, f_rhs, params, np.zeros(3), h, per, outs))
+            rows.append((name, method, 1e9 * t1 / n_steps, 1e9 * t2 / (per * params.shape[0])))
+    print("\n1. Compiled fixed-step kernels: ns per step per trajectory (median of 5)")
+    print(f"   {'model':<11s} {'method':<8s} {'1 core':>10s} {'all cores':>10s}")
+    for r in rows:
+        print(f"   {r[0]:<11s} {r[1]:<8s} {r[2]:10.1f} {r[3]:10.1f}")
+    return rows
+
+
+def scipy_rhs(model):
+    p = model.params()
+    code = model.code
+    out = np.empty(3)
+
+    def f(t, y):
+        I_rhs(code, y, p, out)
+        return out.copy()
+    return f
+
+
+def I_rhs(code, y, p, out):
+    from reduced_model.rhs import rhs
+    rhs(code, y, p, out)
+
+
+def scipy_per_step(rows, quick: bool):
+    print("\n2. scipy solve_ivp on the same problem (right-hand side: the same compiled function,")
+    print("   called from Python), µs per step, and our speed-up per step")
+    print(f"   {'model':<11s} {'scipy':<7s} {'µs/step':>9s} {'ours':<7s} {'ns/step':>9s} {'ratio':>8s}")
+    t_end = 200.0 if quick else 1000.0
+    ours = {(r[0], r[1]): r[2] for r in rows}
+    out = []
+    for name, model in (("fixed", FIXED), ("deformable", DEFORMABLE)):
+        f = scipy_rhs(model)
+        for scipy_method, our_method in (("RK45", "dopri5"), ("DOP853", "dop853")):
+            sol = None
+
+            def go():
+                nonlocal sol
+                sol = solve_ivp(f, (0, t_end), np.zeros(3), method=scipy_method, rtol=1e-9, atol=1e-11)
+            t = median_time(go, repeat=3)
+            steps = sol.t.size - 1
+            us = 1e6 * t / steps
+            ratio = us * 1e3 / ours[(name, our_method)]
+            out.append((name, scipy_method, us, our_method, ours[(name, our_method)], ratio))
+            print(f"   {name:<11s} {scipy_method:<7s} {us:9.1f} {our_method:<7s} {ours[(name, our_method)]:9.1f} {ratio:8.0f}x")
+    return out
+
+
+def matched_accuracy(quick: bool):
+    print("\n3. Matched accuracy: error at t̃ = T against a reference (DOP853 rtol 1e-13), wall time")
+    t_end = 200.0
+    print(f"   {'model':<11s} {'solver':<16s} {'rtol':>8s} {'error':>10s} {'time (ms)':>10s}")
+    res = []
+    for name, model in (("fixed", FIXED), ("deformable", DEFORMABLE)):
+        _, ref = trajectory(model, t_end, 2, Accuracy(method="dop853", rtol=1e-13, atol=1e-15))
+        ref = ref[-1]
+        f = scipy_rhs(model)
+        rows = []
+        for tol in (1e-6, 1e-8, 1e-10):
+            acc = Accuracy(method="dop853", rtol=tol, atol=tol * 1e-2)
+            trajectory(model, t_end, 2, acc)
+            t_ours = median_time(lambda: trajectory(model, t_end, 2, acc))
+            err_ours = np.max(np.abs(trajectory(model, t_end, 2, acc)[1][-1] - ref))
+            sol = solve_ivp(f, (0, t_end), np.zeros(3), method="DOP853", rtol=tol, atol=tol * 1e-2)
+            t_sc = median_time(lambda: solve_ivp(f, (0, t_end), np.zeros(3), method="DOP853", rtol=tol, atol=tol * 1e-2), repeat=3)
+            err_sc = np.max(np.abs(sol.y[:, -1] - ref))
+            rows.append((tol, err_ours, t_ours, err_sc, t_sc))
+            print(f"   {name:<11s} {'ours DOP853':<16s} {tol:8.0e} {err_ours:10.2e} {1e3 * t_ours:10.3f}")
+            print(f"   {name:<11s} {'scipy DOP853':<16s} {tol:8.0e} {err_sc:10.2e} {1e3 * t_sc:10.3f}")
+        # matched: for each scipy run, our cheapest run with an error no larger
+        for tol, _, _, err_sc, t_sc in rows:
+            cands = [r[2] for r in rows if r[1] <= err_sc * 1.0000001]
+            if cands:
+                ratio = t_sc / min(cands)
+                res.append((name, tol, ratio))
+                print(f"   {name:<11s} matched at scipy's error {err_sc:.1e}: {ratio:.0f}x faster")
+    return res
+
+
+def searches(quick: bool):
+    print("\n4. Searches (after compilation)")
+    try:
+        from reduced_model import searches as S
+    except ImportError:
+        print("   (reduced_model.searches not available)")
+        return
+    for label, fn in getattr(S, "BENCHMARKS", {}).items():
+        t = median_time(fn, repeat=1 if quick else 3)
+        print(f"   {label:<50s} {t:8.2f} s")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--quick", action="store_true", help="shorter runs")
+    args = ap.parse_args()
+    print("rbcshear reduced-model benchmark")
+    print("machine:", machine())
+    print("numba threads:", numba.get_num_threads())
+    rows = per_step_table(args.quick)
+    scipy_per_step(rows, args.quick)
+    matched_accuracy(args.quick)
+    searches(args.quick)
+    print("\nmachine at the end:", machine())
+
+
+if __name__ == "__main__":
+    main()

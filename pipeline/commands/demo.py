@@ -1,0 +1,105 @@
+"""``rbcshear demo``: a quick tour of the reduced model on the shipped defaults.
+
+Prints a table and writes a figure: the fixed-shape rotation-frequency staircase over
+U_e (F0, axes 1 : 0.25 : 1, η_eff* = 1) and the deformable cell's frequency, swinging
+amplitude and phase lag against γ̇* (fixed fits, η_in* = 0.5).
+"""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+AXES = (1.0, 0.25, 1.0)
+SCENE = "demo: fixed-shape staircase and deformable swinging (reduced model)"
+
+
+def _progress(iterable, desc):
+    from tqdm import tqdm
+    return tqdm(iterable, desc=desc, disable=not sys.stderr.isatty(), file=sys.stderr, leave=False)
+
+
+def demo_handler(args) -> dict:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from pipeline.outputs import save_figure
+    from reduced_model.models import DeformableModel, FixedShapeModel
+    from reduced_model.observables import classify
+    from reduced_model.shape_factors import ellipsoid_factors
+
+    if args.points < 4:
+        raise ValueError(f"--points must be >= 4; got {args.points}")
+    out = Path(args.out)
+    t0 = time.perf_counter()
+    sf = ellipsoid_factors(*AXES)
+    u_e = np.linspace(0.70, 0.85, args.points)
+    stair = [classify(FixedShapeModel(AXES, u)) for u in _progress(u_e, "staircase")]
+    rates = np.geomspace(0.005, 3.0, max(4, args.points // 2))
+    deform = [classify(DeformableModel(g, 0.5)) for g in _progress(rates, "deformable")]
+    elapsed = time.perf_counter() - t0
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    ax = axes[0]
+    ax.plot(u_e, [c.f_theta for c in stair], ".-", label=r"$f_\theta/\dot\gamma$")
+    ax.plot(u_e, [c.f_phi for c in stair], ".-", label=r"$f_\phi/\dot\gamma$")
+    ax.set_xlabel(r"$U_e$")
+    ax.set_ylabel("rotations per unit $\\dot\\gamma t$")
+    ax.set_title("fixed shape F0, a = 1 : 0.25 : 1")
+    ax.legend()
+    ax = axes[1]
+    ax.semilogx(rates, [c.f_theta for c in deform], ".-", label=r"$f_\theta/\dot\gamma$")
+    ax.semilogx(rates, [c.f_phi for c in deform], ".-", label=r"$f_\phi/\dot\gamma$")
+    ax.set_xlabel(r"$\dot\gamma^*$")
+    ax.set_title(r"deformable, fixed fits, $\eta_{in}^*$ = 0.5")
+    ax.legend()
+    ax = axes[2]
+    tt = [c for c in deform if c.regime == "TT"]
+    ax.loglog([c.shear_rate for c in tt], [c.swinging["theta_amplitude"] for c in tt], ".-",
+              label=r"$\theta$ peak-to-peak (rad)")
+    ax.loglog([c.shear_rate for c in tt], [c.swinging["t_delta_max"] for c in tt], ".-",
+              label=r"$t_\Delta^{max}/T_{tt}$")
+    ax.set_xlabel(r"$\dot\gamma^*$")
+    ax.set_title("tank-treading: swinging")
+    ax.legend()
+    fig.tight_layout()
+    files = save_figure(fig, out / "demo", SCENE)
+    plt.close(fig)
+
+    table = [{"U_e": float(u), "regime": c.regime, "ratio": c.ratio, "f_theta": c.f_theta,
+              "f_phi": c.f_phi} for u, c in zip(u_e, stair)]
+    dtable = [{"shear_rate": float(g), "regime": c.regime, "f_theta": c.f_theta, "f_phi": c.f_phi,
+               "theta_amplitude": c.swinging["theta_amplitude"],
+               "t_delta_max": c.swinging["t_delta_max"]} for g, c in zip(rates, deform)]
+    return {"factors": {k: float(getattr(sf, k)) for k in ("f0", "f1", "f2", "f3", "c0", "B", "eta_c")},
+            "staircase": table, "deformable": dtable, "figures": [str(f) for f in files],
+            "seconds": elapsed}
+
+
+def print_demo(result: dict) -> None:
+    f = result["factors"]
+    print("Keller–Skalak factors of the ellipsoid 1 : 0.25 : 1 (η_eff* = 1):")
+    print("  " + "  ".join(f"{k}={v:.5g}" for k, v in f.items()))
+    print("\nFixed shape, F0 barrier: regime and rotation frequencies (per γ̇) against U_e")
+    print(f"  {'U_e':>7s}  {'regime':<14s} {'f_theta':>10s} {'f_phi':>10s}")
+    for row in result["staircase"]:
+        reg = row["regime"] + (f" {row['ratio'][0]}:{row['ratio'][1]}" if row["ratio"] else "")
+        print(f"  {row['U_e']:7.4f}  {reg:<14s} {row['f_theta']:10.5f} {row['f_phi']:10.5f}")
+    print("\nDeformable cell (fixed fits, F0, η_in* = 0.5) against γ̇*")
+    print(f"  {'γ̇*':>8s}  {'regime':<12s} {'f_theta':>9s} {'f_phi':>9s} {'θ p2p (rad)':>12s} {'tΔmax/Ttt':>10s}")
+    for row in result["deformable"]:
+        print(f"  {row['shear_rate']:8.4f}  {row['regime']:<12s} {row['f_theta']:9.5f} {row['f_phi']:9.5f} "
+              f"{row['theta_amplitude']:12.5f} {row['t_delta_max']:10.3f}")
+    print(f"\nfigure: {', '.join(result['figures'])}   ({result['seconds']:.1f} s)")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("demo", help="quick demonstration of the reduced model (table + figure)",
+                       description=__doc__)
+    p.add_argument("--out", default="rbcshear-out", help="output folder (default rbcshear-out)")
+    p.add_argument("--points", type=int, default=40, help="points of the U_e staircase (default 40)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(handler=demo_handler, printer=print_demo)
