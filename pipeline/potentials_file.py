@@ -1,0 +1,256 @@
+"""The potentials (calibration) file: one HDF5 file per calibration (architecture "Files").
+
+Layout (schema ``rbcshear.potentials``, version 1):
+
+    /                 attrs: schema, schema_version, payload_sha256, alpha13_max
+    /fits/<name>      name in F1, F2, alpha12, f2, f3; datasets powers (int), coefficients,
+                      covariance; attrs units, basis, alpha13_range, rms_residual, n_points
+    /equilibria/<family>   family "phi0" (φ = 0) and "phi90" (φ = π/2): one dataset per
+                      measured quantity (alpha13, energy_J, energy_muR0sq, force_pN, ...),
+                      attrs units (a JSON dict quantity → unit)
+    /mesh             datasets vertices (N, 3) μm, faces (M, 3), r0 (bonds) μm;
+                      attrs sha256, generator (JSON of the generator's arguments)
+    /parameters       attrs: every material and protocol parameter (JSON values)
+    /provenance       attrs: package_version, dependencies (JSON), created_utc, command, scene
+
+Every dataset is chunked with the Fletcher-32 checksum, and the root carries a SHA-256 of
+the fits and equilibria, so a corrupted or truncated file is refused, not misread.
+Writes go to a temporary file that replaces the target only when complete.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import json
+import platform
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.fits import DEFAULT_POWERS, UNITS, PolynomialFit
+from pipeline.outputs import atomic_path
+from reduced_model.coefficients import FUNCTION_NAMES, CoefficientSet
+
+SCHEMA = "rbcshear.potentials"
+SCHEMA_VERSION = 1
+FAMILIES = ("phi0", "phi90")
+
+
+class PotentialsFileError(ValueError):
+    """A potentials file that cannot be interpreted (the message says why)."""
+
+
+@dataclass
+class Calibration:
+    """Everything a potentials file holds (see the module docstring)."""
+
+    fits: dict[str, PolynomialFit]
+    alpha13_max: float = 0.7
+    equilibria: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    equilibria_units: dict[str, dict[str, str]] = field(default_factory=dict)
+    mesh: dict | None = None          # vertices, faces, r0 arrays; generator dict
+    parameters: dict = field(default_factory=dict)
+    provenance: dict = field(default_factory=dict)
+    source: str = ""
+
+    def coefficient_set(self, name: str | None = None) -> CoefficientSet:
+        """The calibrated functions as a coefficient set for the reduced model."""
+        missing = [n for n in FUNCTION_NAMES if n not in self.fits]
+        if missing:
+            raise PotentialsFileError(f"calibration lacks the fits {', '.join(missing)}")
+        lo = max(self.fits["F1"].x_range[0], self.fits["F2"].x_range[0])
+        hi = min(self.fits["F1"].x_range[1], self.fits["F2"].x_range[1])
+        return CoefficientSet(name or f"calibrated ({self.source or 'in memory'})",
+                              *(self.fits[n].polynomial() for n in FUNCTION_NAMES),
+                              alpha13_max=float(self.alpha13_max), alpha13_range=(lo, hi),
+                              meta={"source": self.source})
+
+
+def mesh_sha256(vertices, faces, r0=None) -> str:
+    h = hashlib.sha256()
+    for arr in (vertices, faces) + ((r0,) if r0 is not None else ()):
+        a = np.ascontiguousarray(arr)
+        h.update(str(a.dtype).encode() + str(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _payload_sha256(fits: dict[str, PolynomialFit], equilibria: dict) -> str:
+    h = hashlib.sha256()
+    for name in sorted(fits):
+        f = fits[name]
+        h.update(name.encode())
+        h.update(np.asarray(f.powers, dtype=np.int64).tobytes())
+        h.update(np.asarray(f.coefficients, dtype=np.float64).tobytes())
+        h.update(np.asarray(f.covariance, dtype=np.float64).tobytes())
+    for fam in sorted(equilibria):
+        for key in sorted(equilibria[fam]):
+            h.update(f"{fam}/{key}".encode())
+            h.update(np.ascontiguousarray(equilibria[fam][key]).tobytes())
+    return h.hexdigest()
+
+
+def dependency_versions() -> dict:
+    import importlib.metadata as md
+    out = {"python": platform.python_version()}
+    for name in ("numpy", "scipy", "numba", "h5py", "trimesh", "meshio", "matplotlib"):
+        try:
+            out[name] = md.version(name)
+        except md.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def default_provenance(command: str = "", scene: str = "") -> dict:
+    from pipeline import __version__
+    return {"package_version": __version__, "dependencies": dependency_versions(),
+            "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+            "command": command, "scene": scene}
+
+
+def _dataset(group, name, data):
+    data = np.asarray(data)
+    if data.dtype.kind in "OU":
+        data = np.asarray(data, dtype="S")
+    kwargs = {}
+    if data.size > 0 and data.dtype.kind in "fiub":
+        kwargs = dict(chunks=True if data.ndim else None, fletcher32=data.ndim > 0)
+    if data.ndim == 0:
+        kwargs = {}
+    group.create_dataset(name, data=data, **kwargs)
+
+
+def write_potentials(path, calibration: Calibration) -> Path:
+    """Write ``calibration`` to ``path`` atomically (the old file survives a crash)."""
+    import h5py
+
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w") as fh:
+            fh.attrs["schema"] = SCHEMA
+            fh.attrs["schema_version"] = SCHEMA_VERSION
+            fh.attrs["alpha13_max"] = float(calibration.alpha13_max)
+            fh.attrs["payload_sha256"] = _payload_sha256(calibration.fits, calibration.equilibria)
+            g = fh.create_group("fits")
+            for name, fit in calibration.fits.items():
+                fg = g.create_group(name)
+                _dataset(fg, "powers", np.asarray(fit.powers, dtype=np.int64))
+                _dataset(fg, "coefficients", np.asarray(fit.coefficients, dtype=np.float64))
+                _dataset(fg, "covariance", np.asarray(fit.covariance, dtype=np.float64))
+                fg.attrs["units"] = fit.units
+                fg.attrs["basis"] = "monomials alpha13**power, coefficients lowest power first"
+                fg.attrs["alpha13_range"] = np.asarray(fit.x_range, dtype=np.float64)
+                fg.attrs["rms_residual"] = float(fit.rms_residual)
+                fg.attrs["n_points"] = int(fit.n_points)
+            eg = fh.create_group("equilibria")
+            for fam, table in calibration.equilibria.items():
+                tg = eg.create_group(fam)
+                for key, arr in table.items():
+                    _dataset(tg, key, arr)
+                tg.attrs["units"] = json.dumps(calibration.equilibria_units.get(fam, {}))
+            if calibration.mesh is not None:
+                mg = fh.create_group("mesh")
+                for key in ("vertices", "faces", "r0"):
+                    if key in calibration.mesh and calibration.mesh[key] is not None:
+                        _dataset(mg, key, calibration.mesh[key])
+                mg.attrs["sha256"] = mesh_sha256(calibration.mesh["vertices"], calibration.mesh["faces"],
+                                                 calibration.mesh.get("r0"))
+                mg.attrs["generator"] = json.dumps(calibration.mesh.get("generator", {}))
+            pg = fh.create_group("parameters")
+            for key, value in calibration.parameters.items():
+                pg.attrs[key] = json.dumps(value)
+            vg = fh.create_group("provenance")
+            for key, value in (calibration.provenance or default_provenance()).items():
+                vg.attrs[key] = json.dumps(value) if not isinstance(value, str) else value
+    return path
+
+
+def _fail(path, why):
+    raise PotentialsFileError(f"{path}: not a usable potentials file: {why}")
+
+
+def read_potentials(path) -> Calibration:
+    """Read and validate a potentials file; PotentialsFileError saying why it is refused."""
+    import h5py
+
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such potentials file")
+    try:
+        fh = h5py.File(path, "r")
+    except OSError as exc:
+        _fail(path, f"HDF5 cannot open it ({str(exc).splitlines()[0]}); truncated or not HDF5")
+    try:
+        with fh:
+            schema = fh.attrs.get("schema")
+            if isinstance(schema, bytes):
+                schema = schema.decode()
+            if schema != SCHEMA:
+                _fail(path, f"schema is {schema!r}, expected {SCHEMA!r}")
+            version = int(fh.attrs.get("schema_version", -1))
+            if version != SCHEMA_VERSION:
+                _fail(path, f"schema_version {version} is not supported (this reader reads {SCHEMA_VERSION})")
+            if "fits" not in fh:
+                _fail(path, "it has no /fits group")
+            fits = {}
+            for name in FUNCTION_NAMES:
+                if name not in fh["fits"]:
+                    _fail(path, f"fit {name!r} is missing")
+                g = fh["fits"][name]
+                try:
+                    powers = tuple(int(k) for k in g["powers"][()])
+                    coef = np.asarray(g["coefficients"][()], dtype=float)
+                    cov = np.asarray(g["covariance"][()], dtype=float)
+                except (KeyError, OSError) as exc:
+                    _fail(path, f"fit {name!r} is damaged ({exc})")
+                if coef.shape != (len(powers),) or cov.shape != (len(powers), len(powers)):
+                    _fail(path, f"fit {name!r} has inconsistent shapes")
+                if not (np.all(np.isfinite(coef)) and np.all(np.isfinite(cov))):
+                    _fail(path, f"fit {name!r} holds non-finite numbers")
+                rng = tuple(float(v) for v in g.attrs["alpha13_range"])
+                fits[name] = PolynomialFit(name, powers, coef, cov, float(g.attrs["rms_residual"]),
+                                           rng, int(g.attrs["n_points"]), str(g.attrs["units"]))
+            equilibria, units = {}, {}
+            if "equilibria" in fh:
+                for fam, tg in fh["equilibria"].items():
+                    try:
+                        equilibria[fam] = {k: np.asarray(d[()]) for k, d in tg.items()}
+                    except OSError as exc:
+                        _fail(path, f"equilibria/{fam} is damaged ({exc})")
+                    units[fam] = json.loads(tg.attrs.get("units", "{}"))
+            stored = fh.attrs.get("payload_sha256")
+            if stored != _payload_sha256(fits, equilibria):
+                _fail(path, "its content does not match its checksum (corrupted)")
+            mesh = None
+            if "mesh" in fh:
+                mg = fh["mesh"]
+                mesh = {k: np.asarray(mg[k][()]) for k in ("vertices", "faces", "r0") if k in mg}
+                mesh["generator"] = json.loads(mg.attrs.get("generator", "{}"))
+                mesh["sha256"] = str(mg.attrs.get("sha256", ""))
+                if mesh_sha256(mesh["vertices"], mesh["faces"], mesh.get("r0")) != mesh["sha256"]:
+                    _fail(path, "its mesh does not match its hash (corrupted)")
+            params = {k: json.loads(v) for k, v in fh["parameters"].attrs.items()} if "parameters" in fh else {}
+            prov = {}
+            if "provenance" in fh:
+                for k, v in fh["provenance"].attrs.items():
+                    try:
+                        prov[k] = json.loads(v)
+                    except (TypeError, json.JSONDecodeError):
+                        prov[k] = v
+            return Calibration(fits=fits, alpha13_max=float(fh.attrs["alpha13_max"]),
+                               equilibria=equilibria, equilibria_units=units, mesh=mesh,
+                               parameters=params, provenance=prov, source=str(path))
+    except PotentialsFileError:
+        raise
+    except (OSError, KeyError, ValueError) as exc:
+        _fail(path, f"it is damaged ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})")
+
+
+def coefficient_set_from_file(path) -> CoefficientSet:
+    """Read ``path`` and return its coefficient set (what the dynamics needs)."""
+    return read_potentials(path).coefficient_set()
+
+
+__all__ = ["Calibration", "PotentialsFileError", "read_potentials", "write_potentials",
+           "coefficient_set_from_file", "DEFAULT_POWERS", "UNITS", "SCHEMA", "SCHEMA_VERSION"]
