@@ -195,6 +195,11 @@ def classify_run(run_: Run) -> Classification:
             regime = "locked"
             ratio = [lock[0], lock[1]]
             lock_residual = lock[2]
+            # time whole cycles: p θ-rotations and q φ-rotations per period of the cycle
+            n_cycles = (th_events.shape[0] - 1) // lock[0]
+            period = (th_events[n_cycles * lock[0], 0] - th_events[0, 0]) / n_cycles
+            ft = Frequency(lock[0] / period, ft.stderr, ft.crossings)
+            fp = Frequency(lock[1] / period, fp.stderr, fp.crossings)
         else:
             regime = "intermittent"
     elif theta_rot:
@@ -236,6 +241,33 @@ def classify_run(run_: Run) -> Classification:
         measured_time=duration)
 
 
-def classify(model, accuracy: Accuracy = Accuracy(), initial=None) -> Classification:
-    """Integrate ``model`` and classify its regime (spec 1.4)."""
-    return classify_run(run(model, accuracy, initial))
+def near_rational(rho: float, max_period: int = MAX_LOCK_PERIOD, rel_tol: float = 2e-3):
+    """(p, q) with p ≤ max_period and |ρ q/p − 1| < rel_tol, the smallest such p, or None."""
+    if not (math.isfinite(rho) and rho > 0):
+        return None
+    for p in range(1, max_period + 1):
+        q = round(p / rho)
+        if q >= 1 and abs(rho * q / p - 1.0) < rel_tol:
+            return p, q
+    return None
+
+
+def classify(model, accuracy: Accuracy = Accuracy(), initial=None, extensions: int = 3) -> Classification:
+    """Integrate ``model`` and classify its regime (spec 1.4).
+
+    Near a locking window the approach to the locked cycle is slow (its multiplier is
+    close to 1), so a run whose return map is not yet periodic although its rotation
+    number is within 0.2 % of a ratio p/q (p ≤ 12) is continued from its final state with
+    a transient four times longer, up to ``extensions`` times; the result says how long it
+    ran in all (``measured_time`` is the last measurement).
+    """
+    last = run(model, accuracy, initial)
+    result = classify_run(last)
+    current = accuracy
+    for _ in range(int(extensions)):
+        if result.regime != "intermittent" or near_rational(result.rotation_number) is None:
+            break
+        current = current.but(t_transient=max(4.0 * current.t_transient, 100.0))
+        last = run(model, current, last.y_final)
+        result = classify_run(last)
+    return result
