@@ -2,5 +2,43 @@
 
 Mesh generation, energy terms with analytic gradients, constrained minimization,
 optical-tweezers stretching. Units: μm, pN, pN·μm (= 1e-18 J). Knows nothing of ODEs,
-HDF5 or scenes.
+HDF5 or scenes. Spec: ../shared/spec/model.md sections 2.1-2.3; user guide: docs/mesh.md.
+
+Public API (submodules are imported on first use):
+
+- mesh:        biconcave_mesh, sphere_mesh, scaled_to_area, quality_report, read_mesh,
+               write_mesh, TriangleMesh, triangle_angles_deg, extents
+- energy:      EnergyModel (five terms, per-term breakdown), TERM_NAMES, the kernels
+               bond_/bending_/local_area_/global_area_/volume_energy_gradient
+- rest_state:  build_rest_state, rest_state_from_mesh, RestState
+- constraints: PatchForce, PullingForce, SeparationRestraint, CentroidOnAxis,
+               CentroidAtPoint, CentroidOnPlane, ConstraintSet, centroid
+- minimize:    minimize, MinimizationResult, Objective
+- stretch:     stretch_force_control, stretch_displacement_control, end_patches,
+               measure_state, shape_measures, StretchCurve
+- validation:  mills_datasets, run_mills_validation, compare_with_mills,
+               plot_mills_comparison
 """
+import importlib
+
+_EXPORTS = {
+    "mesh": ("biconcave_mesh", "sphere_mesh", "scaled_to_area", "quality_report", "read_mesh",
+             "write_mesh", "TriangleMesh", "triangle_angles_deg", "extents"),
+    "energy": ("EnergyModel", "TERM_NAMES"),
+    "rest_state": ("build_rest_state", "rest_state_from_mesh", "RestState"),
+    "constraints": ("PatchForce", "PullingForce", "SeparationRestraint", "CentroidOnAxis",
+                    "CentroidAtPoint", "CentroidOnPlane", "ConstraintSet", "centroid"),
+    "minimize": ("minimize", "MinimizationResult", "Objective"),
+    "stretch": ("stretch_force_control", "stretch_displacement_control", "end_patches",
+                "measure_state", "shape_measures", "StretchCurve"),
+    "validation": ("mills_datasets", "run_mills_validation", "compare_with_mills",
+                   "plot_mills_comparison"),
+}
+_WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name):
+    if name in _WHERE:
+        return getattr(importlib.import_module(f"{__name__}.{_WHERE[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
