@@ -485,6 +485,28 @@ def first_phi_level(phi0):
     return np.pi * (np.ceil(phi0 / np.pi) - 1.0)
 
 
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _step_to(method, f_rhs, p, t, target, h, h_max, rtol, atol, K, V, jac, lu, y, f, ynew,
+             fnew, counters):
+    """One accepted step from (t, y) towards ``target``, clipped so as not to pass it.
+
+    Returns (t_new, h_taken, h_next, status); a clipped step accepted whole lands exactly on
+    ``target``, and the trial step for the next one is not shrunk by the clipping.
+    """
+    h_try = h
+    clipped = False
+    if t + h_try >= target:
+        h_try = target - t
+        clipped = True
+    h_taken, h_next, st = advance_with(method, f_rhs, p, y, f, h_try, h_max, rtol, atol,
+                                       K, V, jac, lu, ynew, fnew, counters)
+    if st != STATUS_OK:
+        return t, h_taken, h, st
+    if clipped and h_taken == h_try:
+        return target, h_taken, (h if method == METHOD_RK4 else max(h, h_next)), st
+    return t + h_taken, h_taken, h_next, st
+
+
 # --- drivers -------------------------------------------------------------------------
 @numba.njit(cache=True, error_model="numpy")
 def integrate_observed_with(f_rhs, p, y0, t_transient, t_measure, method, h_init, rtol, atol,
@@ -540,13 +562,8 @@ def integrate_observed_with(f_rhs, p, y0, t_transient, t_measure, method, h_init
             status = STATUS_MAX_STEPS
             break
         target = t_end if measuring else t_transient
-        h_try = h
-        clipped = False
-        if t + h_try >= target:
-            h_try = target - t
-            clipped = True
-        h_taken, h_next, st = advance_with(method, f_rhs, p, y, f, h_try, h_max, rtol, atol,
-                                      K, V, jac, lu, ynew, fnew, counters)
+        t_new, h_taken, h, st = _step_to(method, f_rhs, p, t, target, h, h_max, rtol, atol,
+                                         K, V, jac, lu, y, f, ynew, fnew, counters)
         if st != STATUS_OK:
             status = st
             break
@@ -589,15 +606,10 @@ def integrate_observed_with(f_rhs, p, y0, t_transient, t_measure, method, h_init
                 theta_level -= np.pi
             while ynew[1] < phi_level:
                 phi_level -= np.pi
-        # a clipped step that was accepted whole lands exactly on its target time
-        t = target if (clipped and h_taken == h_try) else t + h_taken
+        t = t_new
         for j in range(3):
             y[j] = ynew[j]
             f[j] = fnew[j]
-        if not (clipped and h_taken == h_try):
-            h = h_next
-        elif method != METHOD_RK4:
-            h = max(h, h_next)
         if not measuring and t >= t_transient:
             measuring = True
             t_meas_start = t
@@ -659,27 +671,17 @@ def integrate_samples_with(f_rhs, p, y0, t_samples, method, h_init, rtol, atol, 
                     for j in range(3):
                         out[kk, j] = np.nan
                 return STATUS_MAX_STEPS, steps, counters[0]
-            h_try = h
-            clipped = False
-            if t + h_try >= target:
-                h_try = target - t
-                clipped = True
-            h_taken, h_next, st = advance_with(method, f_rhs, p, y, f, h_try, h_max, rtol, atol,
-                                          K, V, jac, lu, ynew, fnew, counters)
+            t, h_taken, h, st = _step_to(method, f_rhs, p, t, target, h, h_max, rtol, atol,
+                                         K, V, jac, lu, y, f, ynew, fnew, counters)
             if st != STATUS_OK:
                 for kk in range(k, t_samples.shape[0]):
                     for j in range(3):
                         out[kk, j] = np.nan
                 return st, steps, counters[0]
             steps += 1
-            t = target if (clipped and h_taken == h_try) else t + h_taken
             for j in range(3):
                 y[j] = ynew[j]
                 f[j] = fnew[j]
-            if not (clipped and h_taken == h_try):
-                h = h_next
-            elif method != METHOD_RK4:
-                h = max(h, h_next)
         for j in range(3):
             out[k, j] = y[j]
     return STATUS_OK, steps, counters[0]
