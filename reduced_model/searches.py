@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, replace
 
 import numba
 import numpy as np
@@ -51,6 +51,10 @@ from reduced_model import integrators as _int
 from reduced_model.models import DeformableModel, FixedShapeModel, require_finite
 from reduced_model.rhs import MODEL_DEFORMABLE, PD_ALPHA_MAX
 from reduced_model.simulate import Accuracy, choose_method
+
+#: See :data:`reduced_model.sweeps.CACHE_KERNELS`: kernels taking the right-hand side as an
+#: argument are never loaded from numba's cache, so they are not cached.
+CACHE_KERNELS = False
 
 # --- section-map kernel ---------------------------------------------------------------
 SECTION_THETA = 0   # start on θ = π/2, stop at the first passage below θ = π/2 − pπ
@@ -63,11 +67,13 @@ MAP_FAILED = 3      # the integrator failed (value NaN)
 
 #: value a clipped map returns (only its sign is meaningful)
 CLIPPED_VALUE = -math.pi
+#: factor on the α13-map contraction measured at one start before it is trusted at the next
+CONTRACTION_SAFETY = 100.0
 
 
-@numba.njit(cache=True, error_model="numpy")
-def section_passage(model, p, y0, comp, level, cap_comp, cap_level, t_max, method, h_init,
-                    rtol, atol, h_max, max_steps, y_out):
+@numba.njit(cache=CACHE_KERNELS, error_model="numpy")
+def section_passage_with(f_rhs, p, y0, comp, level, cap_comp, cap_level, t_max, method,
+                         h_init, rtol, atol, h_max, max_steps, y_out):
     """Integrate from y0 until y[comp] first falls below ``level`` (located exactly on the
     method's solution, as in :func:`integrators.integrate_observed`), or y[cap_comp] falls
     below ``cap_level``, or t̃ exceeds t_max.
@@ -84,7 +90,7 @@ def section_passage(model, p, y0, comp, level, cap_comp, cap_level, t_max, metho
     counters = np.zeros(2, dtype=np.int64)
     for j in range(3):
         y[j] = y0[j]
-    _int.rhs(model, y, p, f)
+    f_rhs(y, p, f)
     t = 0.0
     h = min(h_init, h_max)
     steps = 0
@@ -93,8 +99,8 @@ def section_passage(model, p, y0, comp, level, cap_comp, cap_level, t_max, metho
             for j in range(3):
                 y_out[j] = y[j]
             return MAP_TIMEOUT, t
-        h_taken, h_next, st = _int.advance(method, model, p, y, f, h, h_max, rtol, atol,
-                                           K, V, jac, lu, ynew, fnew, counters)
+        h_taken, h_next, st = _int.advance_with(method, f_rhs, p, y, f, h, h_max, rtol, atol,
+                                                K, V, jac, lu, ynew, fnew, counters)
         if st != _int.STATUS_OK or not (np.isfinite(ynew[0]) and np.isfinite(ynew[1])
                                         and np.isfinite(ynew[2])):
             for j in range(3):
@@ -102,8 +108,8 @@ def section_passage(model, p, y0, comp, level, cap_comp, cap_level, t_max, metho
             return MAP_FAILED, t
         steps += 1
         if ynew[comp] < level:
-            tau = _int._locate_level(method, model, p, y, f, ynew, h_taken, comp, level,
-                                     K, V, jac, lu, out, fout)
+            tau = _int._locate_level_with(method, f_rhs, p, y, f, ynew, h_taken, comp, level,
+                                          K, V, jac, lu, out, fout)
             for j in range(3):
                 y_out[j] = out[j]
             y_out[comp] = level
@@ -119,18 +125,23 @@ def section_passage(model, p, y0, comp, level, cap_comp, cap_level, t_max, metho
         h = h_next
 
 
-@numba.njit(cache=True, error_model="numpy")
-def cycle_function(model, p, section, start, alpha_guess, n_theta, n_phi, t_max, method,
-                   h_init, rtol, atol, h_max, max_steps, alpha_tol, max_alpha_iter, result):
+@numba.njit(cache=CACHE_KERNELS, error_model="numpy")
+def cycle_function_with(f_rhs, deformable, p, section, start, alpha_guess, n_theta, n_phi,
+                        t_max, method, h_init, rtol, atol, h_max, max_steps, alpha_tol,
+                        max_alpha_iter, contraction, result):
     """Value of the cycle function at one start point of a section (see module doc).
 
     section SECTION_THETA: start (π/2, start, α13), G = φ_end − start + n_phi π after the
     first passage below θ = π/2 − n_theta π. SECTION_PHI: start (start, 0, α13),
     H = θ_end − start + n_theta π after the first passage below φ = −n_phi π.
-    For the deformable model (model == MODEL_DEFORMABLE) α13 is iterated to its periodic
-    value (|Δα13| < alpha_tol, at most max_alpha_iter maps, Aitken-accelerated).
+    f_rhs is the model's compiled right-hand side; for the deformable model (deformable
+    True) α13 is iterated to its periodic value (|Δα13| < alpha_tol, at most max_alpha_iter maps, Aitken-accelerated).
 
-    result : (4,) output [value, α13* at the start, t̃ of the passage, status MAP_*].
+    contraction : a known bound on |∂α13_end/∂α13_start| (from a neighbouring start), or
+    a negative number when unknown; with it the iteration stops as soon as the predicted
+    error contraction·|Δα13| is below alpha_tol (one map suffices when the α13 equation
+    is stiff). result : (5,) output [value, α13* at the start, t̃ of the passage, status
+    MAP_*, measured contraction (−1 when not measured)].
     """
     y0 = np.zeros(3)
     y1 = np.zeros(3)
@@ -148,21 +159,28 @@ def cycle_function(model, p, section, start, alpha_guess, n_theta, n_phi, t_max,
         level = -n_phi * np.pi
         cap_comp = 0
         cap_level = start - (n_theta + 1) * np.pi
-    alpha = alpha_guess if model == MODEL_DEFORMABLE else 0.0
+    alpha = alpha_guess if deformable else 0.0
     a_hist0 = 0.0
     a_hist1 = 0.0
+    a_step = 0.0
+    measured = -1.0
     status = MAP_CROSSED
     t_pass = 0.0
-    for it in range(max_alpha_iter if model == MODEL_DEFORMABLE else 1):
+    for it in range(max_alpha_iter if deformable else 1):
         y0[2] = alpha
-        status, t_pass = section_passage(model, p, y0, comp, level, cap_comp, cap_level,
-                                         t_max, method, h_init, rtol, atol, h_max,
-                                         max_steps, y1)
-        if status != MAP_CROSSED or model != MODEL_DEFORMABLE:
+        status, t_pass = section_passage_with(f_rhs, p, y0, comp, level, cap_comp, cap_level,
+                                              t_max, method, h_init, rtol, atol, h_max,
+                                              max_steps, y1)
+        if status != MAP_CROSSED or not deformable:
             break
         new_alpha = y1[2]
-        if abs(new_alpha - alpha) < alpha_tol:
+        step = abs(new_alpha - alpha)
+        if it >= 1 and a_step > 0.0:
+            measured = step / a_step
+        if step < alpha_tol or (contraction >= 0.0 and contraction * step < alpha_tol):
+            alpha = new_alpha
             break
+        a_step = step
         # Aitken Δ² on every third iterate (the α13 map is a strong contraction)
         if it % 3 == 2:
             d1 = a_hist1 - a_hist0
@@ -178,6 +196,7 @@ def cycle_function(model, p, section, start, alpha_guess, n_theta, n_phi, t_max,
     result[1] = alpha
     result[2] = t_pass
     result[3] = status
+    result[4] = measured
     if status == MAP_CROSSED:
         if section == SECTION_THETA:
             result[0] = y1[1] - start + n_phi * np.pi
@@ -189,21 +208,47 @@ def cycle_function(model, p, section, start, alpha_guess, n_theta, n_phi, t_max,
         result[0] = np.nan
 
 
-@numba.njit(cache=True, error_model="numpy")
-def cycle_function_grid(model, p, section, starts, alpha_guess, n_theta, n_phi, t_max,
-                        method, h_init, rtol, atol, h_max, max_steps, alpha_tol,
-                        max_alpha_iter, results):
+@numba.njit(cache=CACHE_KERNELS, error_model="numpy")
+def cycle_function_grid_with(f_rhs, deformable, p, section, starts, alpha_guess, n_theta,
+                             n_phi, t_max, method, h_init, rtol, atol, h_max, max_steps,
+                             alpha_tol, max_alpha_iter, results):
     """:func:`cycle_function` at every start of ``starts`` (n,), in order; the periodic
-    α13* of each point seeds the next. results : (n, 4) output."""
+    α13* of each point seeds the next, and the contraction of the α13 map measured at one
+    point (times CONTRACTION_SAFETY) lets the next stop its iteration early.
+    results : (n, 5) output rows as in :func:`cycle_function`."""
     guess = alpha_guess
-    row = np.empty(4)
+    contraction = -1.0
+    row = np.empty(5)
     for i in range(starts.shape[0]):
-        cycle_function(model, p, section, starts[i], guess, n_theta, n_phi, t_max, method,
-                       h_init, rtol, atol, h_max, max_steps, alpha_tol, max_alpha_iter, row)
-        for j in range(4):
+        cycle_function_with(f_rhs, deformable, p, section, starts[i], guess, n_theta, n_phi,
+                            t_max, method, h_init, rtol, atol, h_max, max_steps, alpha_tol,
+                            max_alpha_iter, contraction, row)
+        for j in range(5):
             results[i, j] = row[j]
         if row[3] == MAP_CROSSED:
             guess = row[1]
+            if row[4] >= 0.0:
+                contraction = max(CONTRACTION_SAFETY * row[4], 1e-14)
+
+
+def cycle_function_grid(model, p, section, starts, alpha_guess, n_theta, n_phi, t_max,
+                        method, h_init, rtol, atol, h_max, max_steps, alpha_tol,
+                        max_alpha_iter, results):
+    """:func:`cycle_function_grid_with` for the model code ``model`` (MODEL_FIXED or
+    MODEL_DEFORMABLE). Plain Python, so that the compiled right-hand side is handed over
+    from Python and every kernel stays cacheable."""
+    cycle_function_grid_with(_int.rhs_function(model), model == MODEL_DEFORMABLE, p, section,
+                             starts, alpha_guess, n_theta, n_phi, t_max, method, h_init, rtol,
+                             atol, h_max, max_steps, alpha_tol, max_alpha_iter, results)
+
+
+def cycle_function(model, p, section, start, alpha_guess, n_theta, n_phi, t_max, method,
+                   h_init, rtol, atol, h_max, max_steps, alpha_tol, max_alpha_iter,
+                   contraction, result):
+    """:func:`cycle_function_with` for the model code ``model`` (plain Python dispatch)."""
+    cycle_function_with(_int.rhs_function(model), model == MODEL_DEFORMABLE, p, section,
+                        start, alpha_guess, n_theta, n_phi, t_max, method, h_init, rtol, atol,
+                        h_max, max_steps, alpha_tol, max_alpha_iter, contraction, result)
 
 
 # --- Python layer ---------------------------------------------------------------------
@@ -215,45 +260,62 @@ class MapSettings:
     :func:`simulate.choose_method`); ``n_grid``: start points over one period of the
     section for the extremum search; ``start_tol``: Brent tolerance of the extremum's
     position (rad; its value is then exact to ~G''·start_tol²); ``t_max``: longest single
-    passage (1/γ̇); ``alpha_tol``: convergence of the periodic α13*.
+    passage (1/γ̇); ``alpha_tol``: convergence of the periodic α13*; ``n_branch_grid``:
+    start points of the branch analysis (local extrema of G).
     """
 
-    rtol: float = 1e-11
-    atol: float = 1e-13
+    rtol: float = 1e-9
+    atol: float = 1e-11
     h_init: float = 0.05
     h_max: float = 1.0
-    n_grid: int = 24
-    start_tol: float = 1e-7
+    n_grid: int = 16
+    start_tol: float = 1e-6
     t_max: float = 5.0e4
     max_steps: int = 20_000_000
-    alpha_tol: float = 1e-13
+    alpha_tol: float = 1e-11
     max_alpha_iter: int = 40
+    n_branch_grid: int = 48
 
     def __post_init__(self):
         for name in ("rtol", "atol", "h_init", "h_max", "start_tol", "t_max", "alpha_tol"):
             require_finite(name, getattr(self, name), positive=True)
-        if int(self.n_grid) < 4:
-            raise ValueError(f"n_grid must be >= 4; got {self.n_grid}")
+        if int(self.n_grid) < 4 or int(self.n_branch_grid) < 4:
+            raise ValueError(f"n_grid and n_branch_grid must be >= 4; got {self.n_grid}, "
+                             f"{self.n_branch_grid}")
+
+    def but(self, **changes) -> "MapSettings":
+        return replace(self, **changes)
 
 
 @dataclass
 class Extremum:
     """Extremum of a cycle function over one period of its section.
 
-    value (rad), start (rad, position on the section in [0, π)), alpha13 (periodic α13*
-    there; 0 for a fixed shape), n_roots: sign changes of the function on the grid (the
-    number of cycles of the ratio that cut the section, stable and unstable together).
+    value (rad); start (rad, position on the section, in [0, π)); alpha13 (periodic α13*
+    there; 0 for a fixed shape); n_roots: sign changes of the function on the coarse grid.
     """
 
     value: float
     start: float
     alpha13: float
     n_roots: int
-    grid_values: np.ndarray = field(repr=False, default=None)
+
+
+@dataclass
+class Cycle:
+    """A cycle cutting the section at ``start`` (rad, in [0, π)); stable when the map's
+    multiplier is below 1 (G decreasing through its root, since the map is increasing)."""
+
+    start: float
+    stable: bool
 
 
 class CycleFunction:
-    """G (SECTION_THETA) or H (SECTION_PHI) of a model with its parameter vector."""
+    """G (SECTION_THETA) or H (SECTION_PHI) of one model, with its compiled parameters.
+
+    n_theta, n_phi: the ratio (p, q) of the cycles sought (TB cycle: (1, 0) on the θ
+    section; TT cycle: (0, 1) on the φ section).
+    """
 
     def __init__(self, model, section: int, n_theta: int, n_phi: int,
                  settings: MapSettings = MapSettings()):
@@ -265,6 +327,8 @@ class CycleFunction:
         self.params = model.params()
         self.method, _ = choose_method(model, Accuracy(method="auto"))
         self.alpha_seed = 0.0
+        self.contraction = -1.0
+        self.evaluations = 0
 
     def _call_args(self):
         s = self.settings
@@ -272,94 +336,127 @@ class CycleFunction:
                 float(s.h_max), int(s.max_steps), float(s.alpha_tol), int(s.max_alpha_iter))
 
     def values(self, starts: np.ndarray) -> np.ndarray:
-        """(n, 4) rows [value, α13*, t̃ of passage, status] at the starts (rad)."""
+        """(n, 5) rows [value, α13*, t̃ of passage, status, α13-map contraction] at the
+        starts (rad)."""
         starts = np.ascontiguousarray(starts, dtype=float)
-        out = np.empty((starts.size, 4))
+        out = np.empty((starts.size, 5))
         cycle_function_grid(self.model.code, self.params, self.section, starts,
                             float(self.alpha_seed), self.n_theta, self.n_phi,
                             *self._call_args(), out)
-        return out
-
-    def value(self, start: float) -> tuple[float, float, int]:
-        row = np.empty(4)
-        cycle_function(self.model.code, self.params, self.section, float(start),
-                       float(self.alpha_seed), self.n_theta, self.n_phi, *self._call_args(),
-                       row)
-        return float(row[0]), float(row[1]), int(row[3])
-
-    def extremum(self, kind: str) -> Extremum:
-        """Largest (kind='max') or smallest ('min') value over one period of starts."""
-        n = int(self.settings.n_grid)
-        starts = np.arange(n) * (math.pi / n)
-        rows = self.values(starts)
-        vals = rows[:, 0]
-        status = rows[:, 3]
+        self.evaluations += starts.size
+        status = out[:, 3]
         if np.any(status >= MAP_TIMEOUT):
             bad = int(np.argmax(status >= MAP_TIMEOUT))
             why = "t_max reached" if status[bad] == MAP_TIMEOUT else "integration failed"
             raise RuntimeError(f"section map at start {starts[bad]:.6g} rad: {why} "
                                f"(model {self.model!r})")
-        sign = 1.0 if kind == "max" else -1.0
-        i = int(np.argmax(sign * vals))
         crossed = status == MAP_CROSSED
         if crossed.any():
-            self.alpha_seed = float(rows[np.argmax(crossed), 1])
+            self.alpha_seed = float(out[np.argmax(crossed), 1])
+        return out
+
+    def value(self, start: float) -> tuple[float, float, int]:
+        """(value, α13*, status) at one start (rad)."""
+        row = np.empty(5)
+        cycle_function(self.model.code, self.params, self.section, float(start),
+                       float(self.alpha_seed), self.n_theta, self.n_phi, *self._call_args(),
+                       float(self.contraction), row)
+        self.evaluations += 1
+        if row[3] == MAP_CROSSED and row[4] >= 0.0:
+            self.contraction = max(CONTRACTION_SAFETY * row[4], 1e-14)
+        return float(row[0]), float(row[1]), int(row[3])
+
+    def _refine(self, x0: float, h: float, sign: float):
+        """Brent's method for the extremum (sign +1: max, −1: min) in [x0 − h, x0 + h]."""
+        def objective(x):
+            v, _, _ = self.value(x)
+            return -sign * v if math.isfinite(v) else math.inf
+
+        opt = minimize_scalar(objective, bounds=(x0 - h, x0 + h), method="bounded",
+                              options={"xatol": float(self.settings.start_tol)})
+        return float(opt.x), -sign * float(opt.fun)
+
+    def extremum(self, kind: str) -> Extremum:
+        """Largest (kind='max') or smallest ('min') value over one period of starts: the
+        best of a uniform grid of ``n_grid`` starts, refined by Brent's method."""
+        n = int(self.settings.n_grid)
+        starts = np.arange(n) * (math.pi / n)
+        rows = self.values(starts)
+        vals = rows[:, 0]
+        sign = 1.0 if kind == "max" else -1.0
+        i = int(np.argmax(sign * vals))
         signs = np.sign(vals)
         n_roots = int(np.count_nonzero(signs != np.roll(signs, -1)))
         best_val, best_start, best_alpha = float(vals[i]), float(starts[i]), float(rows[i, 1])
-        if status[i] == MAP_CROSSED:
-            h = math.pi / n
-
-            def objective(x):
-                v, a, st = self.value(x)
-                if not math.isfinite(v):
-                    return math.inf
-                return -sign * v
-
+        if rows[i, 3] == MAP_CROSSED:
             self.alpha_seed = best_alpha
-            opt = minimize_scalar(objective, bounds=(starts[i] - h, starts[i] + h),
-                                  method="bounded",
-                                  options={"xatol": float(self.settings.start_tol)})
-            cand = -sign * float(opt.fun)
-            if sign * cand >= sign * best_val:
-                best_val = cand
-                best_start = float(opt.x)
-                best_alpha = self.value(best_start)[1]
-        return Extremum(best_val, best_start % math.pi, best_alpha, n_roots, vals)
+            x, v = self._refine(starts[i], math.pi / n, sign)
+            if sign * v >= sign * best_val:
+                best_val, best_start = v, x
+                best_alpha = self.value(x)[1]
+        return Extremum(best_val, best_start % math.pi, best_alpha, n_roots)
 
+    def local_extrema(self, n: int | None = None) -> list[tuple[str, float, float]]:
+        """All local extrema over one period: [(kind 'max'|'min', start, value)], sorted
+        by start, alternating; from a grid of n (default n_branch_grid) starts, each
+        refined by Brent's method. Empty when the function is clipped everywhere."""
+        n = int(n or self.settings.n_branch_grid)
+        starts = np.arange(n) * (math.pi / n)
+        rows = self.values(starts)
+        vals = rows[:, 0]
+        ok = rows[:, 3] == MAP_CROSSED
+        out = []
+        for i in range(n):
+            a, b, c = vals[i - 1], vals[i], vals[(i + 1) % n]
+            if not ok[i]:
+                continue
+            if b >= a and b > c:
+                x, v = self._refine(starts[i], math.pi / n, 1.0)
+                out.append(("max", x % math.pi, v))
+            elif b <= a and b < c:
+                x, v = self._refine(starts[i], math.pi / n, -1.0)
+                out.append(("min", x % math.pi, v))
+        out.sort(key=lambda e: e[1])
+        return out
 
-def _family(model, parameter: str):
-    """Return (factory(value) -> model, name) for the control parameter of a search."""
-    if parameter == "U_e":
-        if not isinstance(model, FixedShapeModel):
-            raise ValueError("parameter U_e applies to a FixedShapeModel")
-        return model.with_U_e
-    if parameter == "shear_rate":
-        if not isinstance(model, DeformableModel):
-            raise ValueError("parameter shear_rate applies to a DeformableModel")
-        return model.with_shear_rate
-    raise ValueError(f"parameter must be U_e or shear_rate; got {parameter!r}")
+    def cycles(self, n: int | None = None) -> list[Cycle]:
+        """The cycles of the ratio cutting the section (roots of G), with their stability:
+        between consecutive local extrema G is monotone, so each sign change of the
+        extremal values is one root, located by Brent's method."""
+        ext = self.local_extrema(n)
+        if len(ext) < 2:
+            return []
+        found = []
+        for k in range(len(ext)):
+            (_, x0, v0), (_, x1, v1) = ext[k], ext[(k + 1) % len(ext)]
+            if np.sign(v0) == np.sign(v1) or v0 == 0.0:
+                continue
+            if x1 <= x0:
+                x1 += math.pi
+            root = brentq(lambda x: self.value(x)[0], x0, x1, xtol=1e-10)
+            found.append(Cycle(root % math.pi, stable=bool(v1 < v0)))
+        found.sort(key=lambda c: c.start)
+        return found
 
 
 def parse_ratio(text) -> tuple[int, int]:
-    """'P:Q' (or a pair) → (p, q), positive integers (f_θ : f_φ = p : q)."""
+    """'P:Q' (or a pair) → (p, q), coprime positive integers (f_θ : f_φ = p : q)."""
+    message = f"ratio must be P:Q with coprime positive integers P, Q; got {text!r}"
     if isinstance(text, str):
         parts = text.split(":")
         if len(parts) != 2:
-            raise ValueError(f"ratio must be P:Q with positive integers P, Q; got {text!r}")
+            raise ValueError(message)
         try:
             p, q = int(parts[0]), int(parts[1])
         except ValueError:
-            raise ValueError(f"ratio must be P:Q with positive integers P, Q; got {text!r}") from None
+            raise ValueError(message) from None
     else:
         try:
             p, q = (int(v) for v in text)
         except (TypeError, ValueError):
-            raise ValueError(f"ratio must be P:Q with positive integers P, Q; got {text!r}") from None
-    if p < 1 or q < 1:
-        raise ValueError(f"ratio must be P:Q with positive integers P, Q; got {p}:{q}")
-    if math.gcd(p, q) != 1:
-        raise ValueError(f"ratio P:Q must be in lowest terms; got {p}:{q} (use {p // math.gcd(p, q)}:{q // math.gcd(p, q)})")
+            raise ValueError(message) from None
+    if p < 1 or q < 1 or math.gcd(p, q) != 1:
+        raise ValueError(message)
     return p, q
 
 
@@ -379,13 +476,9 @@ def _validate_bracket(bracket, name="bracket", positive=False) -> tuple[float, f
     return lo, hi
 
 
-def _validate_tol(tol) -> float:
-    tol = require_finite("tol", tol, positive=True)
-    return tol
-
-
 class _Indicator:
-    """Cached (min G, max G) of a family of models along one control parameter."""
+    """Cached extrema of the cycle function of a family of models along one control
+    parameter (U_e or γ̇*)."""
 
     def __init__(self, factory, section, n_theta, n_phi, settings):
         self.factory = factory
@@ -395,19 +488,24 @@ class _Indicator:
         self.alpha_seed = 0.0
         self.evaluations = 0
 
+    def function(self, x: float) -> CycleFunction:
+        fn = CycleFunction(self.factory(float(x)), self.section, self.n_theta, self.n_phi,
+                           self.settings)
+        fn.alpha_seed = self.alpha_seed
+        return fn
+
     def extremum(self, x: float, kind: str) -> Extremum:
         key = (float(x), kind)
         if key not in self.cache:
-            fn = CycleFunction(self.factory(x), self.section, self.n_theta, self.n_phi,
-                               self.settings)
-            fn.alpha_seed = self.alpha_seed
+            fn = self.function(x)
             self.cache[key] = fn.extremum(kind)
             self.alpha_seed = self.cache[key].alpha13
-            self.evaluations += 1
+            self.evaluations += fn.evaluations
         return self.cache[key]
 
     def side(self, x: float) -> int:
-        """−1: G < 0 everywhere (the rotating-φ side); +1: G > 0 everywhere; 0: cycles exist."""
+        """−1: G < 0 everywhere (φ turns faster than the ratio: the TT side); +1: G > 0
+        everywhere (the TB side); 0: cycles of the ratio exist."""
         if self.extremum(x, "max").value < 0:
             return -1
         if self.extremum(x, "min").value > 0:
@@ -415,11 +513,10 @@ class _Indicator:
         return 0
 
 
-def _edge(indicator: _Indicator, kind: str, lo: float, hi: float, tol: float):
-    """Root of the extremum ``kind`` of G in the control parameter on [lo, hi]."""
-    f = lambda x: indicator.extremum(x, kind).value  # noqa: E731
-    root = brentq(f, lo, hi, xtol=tol, rtol=4 * np.finfo(float).eps, maxiter=200)
-    return root
+def _edge(indicator: _Indicator, kind: str, lo: float, hi: float, tol: float) -> float:
+    """Zero of the extremum ``kind`` of G in the control parameter on [lo, hi]."""
+    return brentq(lambda x: indicator.extremum(x, kind).value, lo, hi, xtol=tol,
+                  rtol=4 * np.finfo(float).eps, maxiter=200)
 
 
 # --- locking windows ------------------------------------------------------------------
@@ -427,26 +524,32 @@ def _edge(indicator: _Indicator, kind: str, lo: float, hi: float, tol: float):
 class LockWindow:
     """A p:q locking window of the fixed-shape model in U_e (spec 1.4).
 
-    lower, upper : edges in U_e (absolute tolerance ``tol``), both saddle-node points of
-    the θ-section return map. phi_lower/phi_upper : φ (rad, mod π) on the section θ = π/2
-    of the cycle born (dying) at that edge — the branch of the window. cycles_mid :
-    number of p:q cycles (stable and unstable) cutting the section at the window's middle;
-    more than 2 means coexisting branches. stable_phis_mid : φ of the stable cycles there.
-    checks : classify() just inside/outside each edge.
+    lower, upper : edges in U_e (absolute tolerance ``tol``), saddle-node points of the
+    θ-section return map; lower_entered_from : which side the lower edge borders ("TT
+    side": max G crosses 0 there; "TB side": min G does). phi_lower / phi_upper : φ (rad,
+    in [0, π)) on the section θ = π/2 of the cycle born (dying) at that edge — the branch
+    it belongs to. max_cycles : most p:q cycles (stable and unstable) found cutting the
+    section across the window (2 for one branch; 4 where two stable cycles coexist).
+    coexistence : U_e intervals with two (or more) stable cycles, each with the φ of the
+    stable cycles at its middle (there a continuation sweep shows hysteresis).
+    stable_phis_mid : φ of the stable cycles at the window's middle. checks : classify()
+    just inside/outside each edge (see :func:`check_window_edges`).
     """
 
     ratio: tuple[int, int]
     lower: float
     upper: float
     tol: float
-    lower_entered_from: str    # "TT side" (max G crosses 0) or "TB side" (min G crosses 0)
+    lower_entered_from: str
     phi_lower: float
     phi_upper: float
-    cycles_mid: int
+    max_cycles: int
+    coexistence: list
     stable_phis_mid: list
     checks: dict
     evaluations: int
     seconds: float
+    edge_seconds: float
 
     @property
     def width(self) -> float:
@@ -459,100 +562,133 @@ class LockWindow:
         return d
 
 
-def _stable_cycles(fn: CycleFunction, n: int = 96) -> tuple[int, list]:
-    """Roots of G on a fine grid of starts and the stable ones (G decreasing through 0,
-    since P^p is increasing: |dP^p/dφ| < 1 ⇔ dG/dφ < 0)."""
-    starts = np.arange(n) * (math.pi / n)
-    vals = fn.values(starts)[:, 0]
-    nxt = np.roll(vals, -1)
-    roots = []
-    for i in range(n):
-        a, b = vals[i], nxt[i]
-        if np.sign(a) != np.sign(b) and np.isfinite(a) and np.isfinite(b):
-            x0, x1 = starts[i], starts[i] + math.pi / n
-            try:
-                r = brentq(lambda x: fn.value(x)[0], x0, x1, xtol=1e-10)
-            except ValueError:
-                r = 0.5 * (x0 + x1)
-            roots.append((r % math.pi, b < a))
-    return len(roots), [r for r, stable in roots if stable]
-
-
 def check_accuracy_for(ratio) -> Accuracy:
-    """Run length of the count checks next to an edge: long enough to see a few slips
-    through the bottleneck just outside, and to converge onto the cycle just inside."""
+    """Run of the count checks next to an edge: long enough to converge onto the cycle
+    just inside (its multiplier → 1 at the saddle-node) and to see slips through the
+    bottleneck just outside."""
     p, _ = ratio
     return Accuracy(t_transient=3000.0, t_measure=60000.0, stop_sections=max(400, 40 * p),
                     max_events=200_000)
 
 
+def _count_cycles(fn: CycleFunction) -> tuple[int, list[float]]:
+    cyc = fn.cycles()
+    return len(cyc), [c.start for c in cyc if c.stable]
+
+
+def _coexistence_intervals(model: FixedShapeModel, p, q, lower, upper, tol, settings,
+                           n_scan=16):
+    """U_e intervals inside [lower, upper] where ≥ 2 stable p:q cycles coexist: a scan of
+    n_scan interior points, each change of the stable count refined by bisection to tol.
+    Intervals narrower than the scan spacing can be missed."""
+    def stable_count(u):
+        fn = CycleFunction(model.with_U_e(u), SECTION_THETA, p, q, settings)
+        n, stable = _count_cycles(fn)
+        return n, stable
+
+    xs = np.linspace(lower, upper, n_scan + 2)[1:-1]
+    counts = [stable_count(float(x)) for x in xs]
+    max_cycles = max([c[0] for c in counts] + [0])
+    multi = [len(c[1]) >= 2 for c in counts]
+    intervals = []
+    i = 0
+    while i < len(xs):
+        if not multi[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < len(xs) and multi[j + 1]:
+            j += 1
+
+        def refine(a, b, a_multi):
+            while b - a > tol:
+                m = 0.5 * (a + b)
+                if (len(stable_count(m)[1]) >= 2) == a_multi:
+                    a = m
+                else:
+                    b = m
+            return 0.5 * (a + b)
+
+        left = refine(xs[i - 1] if i > 0 else lower, xs[i], False)
+        right = refine(xs[j], xs[j + 1] if j + 1 < len(xs) else upper, True)
+        mid = 0.5 * (left + right)
+        intervals.append({"from": left, "to": right,
+                          "stable_phis": stable_count(mid)[1], "at": mid})
+        i = j + 1
+    return max_cycles, intervals
+
+
 def locking_window(model: FixedShapeModel, ratio=(1, 1), bracket=(0.0, 2.0), tol=1e-6,
                    settings: MapSettings = MapSettings(), check=True,
-                   check_offset: float | None = None, initial=None) -> LockWindow:
+                   check_offset: float | None = None, branches=True,
+                   initial=None) -> LockWindow:
     """Edges in U_e of the p:q locking window of a fixed-shape model (spec 1.4).
 
-    model : FixedShapeModel (its U_e is ignored; axes, potential, η_eff are used);
-    ratio : (p, q) or 'P:Q', f_θ : f_φ = p : q; bracket : (LO, HI) in U_e, both outside
-    the window (the window must lie inside); tol : absolute tolerance in U_e.
+    model : FixedShapeModel (its U_e is ignored; axes, potential, η_eff* are used);
+    ratio : (p, q) or 'P:Q', f_θ : f_φ = p : q; bracket : (LO, HI) in U_e, with both ends
+    outside the window; tol : absolute tolerance in U_e.
     check : classify() at lower ± δ and upper ± δ (δ = check_offset, default 5 % of the
-    width, at least 10 tol) and report regime/ratio there.
+    width, at least 10 tol). branches : also locate coexisting cycles.
     Raises ValueError for an invalid bracket or one that holds no p:q window.
     """
     t0 = time.perf_counter()
     if not isinstance(model, FixedShapeModel):
         raise ValueError(f"locking_window needs a FixedShapeModel; got {type(model).__name__}")
-    p, q = parse_ratio(ratio) if isinstance(ratio, str) else parse_ratio(tuple(ratio))
+    p, q = parse_ratio(ratio)
     lo, hi = _validate_bracket(bracket, "bracket")
-    tol = _validate_tol(tol)
+    tol = require_finite("tol", tol, positive=True)
     ind = _Indicator(model.with_U_e, SECTION_THETA, p, q, settings)
     s_lo, s_hi = ind.side(lo), ind.side(hi)
     if s_lo == 0 or s_hi == 0:
         end = f"LO={lo:g}" if s_lo == 0 else f"HI={hi:g}"
         raise ValueError(f"bracket: {end} lies inside the {p}:{q} window; give a bracket "
-                         f"whose both ends are outside it")
+                         f"with both ends outside it")
     if s_lo == s_hi:
-        # both ends on one side: look for a window inside on a coarse grid
-        found = None
+        # both ends on one side: the window, if any, lies strictly inside
+        inside = None
         for x in np.linspace(lo, hi, 33)[1:-1]:
-            s = ind.side(float(x))
-            if s != s_lo:
-                found = float(x)
+            if ind.side(float(x)) != s_lo:
+                inside = float(x)
                 break
-        if found is None:
+        if inside is None or ind.side(inside) != 0:
             side = "faster" if s_lo < 0 else "slower"
             raise ValueError(f"bracket [{lo:g}, {hi:g}] holds no {p}:{q} window (φ turns "
-                             f"{side} than {q}π per {p} θ-rotations everywhere sampled)")
-        if ind.side(found) == 0:
-            left = _edge(ind, "max" if s_lo < 0 else "min", lo, found, tol)
-            right = _edge(ind, "max" if s_hi < 0 else "min", found, hi, tol)
-        else:  # the grid jumped over a window edge: a window of the other orientation
-            raise ValueError(f"bracket [{lo:g}, {hi:g}] holds a {p}:{q} window whose ends "
-                             f"are on one side; narrow the bracket around it")
+                             f"{side} than {q}π per {p} θ-rotations at both ends and at 31 "
+                             f"points between)")
+        kind = "max" if s_lo < 0 else "min"
+        left, right = _edge(ind, kind, lo, inside, tol), _edge(ind, kind, inside, hi, tol)
+        kind_lower = kind_upper = kind
     else:
-        left = _edge(ind, "max" if s_lo < 0 else "min", lo, hi, tol)
-        right = _edge(ind, "min" if s_lo < 0 else "max", lo, hi, tol)
+        kind_lower = "max" if s_lo < 0 else "min"
+        kind_upper = "min" if s_lo < 0 else "max"
+        left, right = _edge(ind, kind_lower, lo, hi, tol), _edge(ind, kind_upper, lo, hi, tol)
     lower, upper = min(left, right), max(left, right)
-    kind_lower = "max" if s_lo < 0 else "min"
-    kind_upper = "min" if s_lo < 0 else "max"
     phi_lower = ind.extremum(lower, kind_lower).start
     phi_upper = ind.extremum(upper, kind_upper).start
-    mid_fn = CycleFunction(model.with_U_e(0.5 * (lower + upper)), SECTION_THETA, p, q, settings)
-    n_mid, stable_mid = _stable_cycles(mid_fn)
+    edge_seconds = time.perf_counter() - t0
     evaluations = ind.evaluations
+    mid = 0.5 * (lower + upper)
+    _, stable_mid = _count_cycles(CycleFunction(model.with_U_e(mid), SECTION_THETA, p, q,
+                                                settings))
+    max_cycles, coexistence = 0, []
+    if branches:
+        max_cycles, coexistence = _coexistence_intervals(model, p, q, lower, upper, tol,
+                                                         settings)
     checks = {}
     if check:
-        width = upper - lower
-        delta = check_offset if check_offset is not None else max(0.05 * width, 10 * tol)
+        delta = check_offset if check_offset is not None else max(0.05 * (upper - lower), 10 * tol)
         checks = check_window_edges(model, (p, q), lower, upper, delta, initial=initial)
     return LockWindow((p, q), lower, upper, tol,
-                      "TT side" if s_lo < 0 else "TB side", phi_lower, phi_upper, n_mid,
-                      stable_mid, checks, evaluations, time.perf_counter() - t0)
+                      "TT side" if s_lo < 0 else "TB side", phi_lower, phi_upper, max_cycles,
+                      coexistence, stable_mid, checks, evaluations,
+                      time.perf_counter() - t0, edge_seconds)
 
 
 def check_window_edges(model: FixedShapeModel, ratio, lower, upper, delta, initial=None,
                        accuracy: Accuracy | None = None) -> dict:
     """classify() at lower−δ, lower+δ, upper−δ, upper+δ; 'passed' when the two inside
-    points are locked p:q and the two outside points are not."""
+    points are locked p:q and the two outside points are not (points below U_e = 0 are
+    skipped)."""
     from reduced_model.observables import classify
     p, q = ratio
     acc = accuracy or check_accuracy_for(ratio)
@@ -575,10 +711,30 @@ def check_window_edges(model: FixedShapeModel, ratio, lower, upper, delta, initi
     return out
 
 
+def window_bracket(model: FixedShapeModel, ratio, U_values,
+                   settings: MapSettings = MapSettings()) -> tuple[float, float]:
+    """A bracket (LO, HI) for :func:`locking_window` from a scan of increasing U_e values:
+    the largest scanned U_e on the TT side of the p:q window (max G < 0) below the
+    smallest on its TB side (min G > 0). ValueError when the scan does not straddle it."""
+    p, q = parse_ratio(ratio)
+    U = np.asarray(U_values, dtype=float)
+    if U.ndim != 1 or U.size < 2 or np.any(np.diff(U) <= 0) or not np.all(np.isfinite(U)):
+        raise ValueError("U_values must be at least two increasing finite numbers")
+    ind = _Indicator(model.with_U_e, SECTION_THETA, p, q, settings)
+    sides = np.array([ind.side(float(u)) for u in U])
+    below = np.nonzero(sides < 0)[0]
+    above = np.nonzero(sides > 0)[0]
+    if below.size == 0 or above.size == 0 or above[-1] < below[0]:
+        raise ValueError(f"U_e scan [{U[0]:g}, {U[-1]:g}] does not straddle the {p}:{q} window")
+    hi_index = above[above > below[0]][0] if np.any(above > below[0]) else above[-1]
+    lo_index = below[below < hi_index][-1]
+    return float(U[lo_index]), float(U[hi_index])
+
+
 def window_side(model: FixedShapeModel, ratio, U_e, settings: MapSettings = MapSettings()):
     """(min G, max G) at U_e: min ≤ 0 ≤ max inside the p:q window, max < 0 on the TT
-    side (φ too fast), min > 0 on the TB side."""
-    p, q = parse_ratio(ratio) if isinstance(ratio, str) else parse_ratio(tuple(ratio))
+    side (φ turns too fast), min > 0 on the TB side (too slowly). Clipped values are −π."""
+    p, q = parse_ratio(ratio)
     fn = CycleFunction(model.with_U_e(float(U_e)), SECTION_THETA, p, q, settings)
     return fn.extremum("min").value, fn.extremum("max").value
 
@@ -586,14 +742,18 @@ def window_side(model: FixedShapeModel, ratio, U_e, settings: MapSettings = MapS
 # --- transitions of the deformable cell -----------------------------------------------
 @dataclass
 class Transition:
-    """One regime boundary in γ̇* (spec 1.4).
+    """One regime boundary of the deformable cell in γ̇* (spec 1.4).
 
-    shear_rate : the saddle-node of the cycle (TB: largest γ̇* with a TB cycle; TT:
-    smallest γ̇* with a TT cycle); uncertainty : tol plus the shift an integration 100×
-    less accurate produces (first order, through the slope of the extremum); cycle_start
-    / cycle_alpha13 : the cycle at the saddle-node on its section (TB: φ at θ = π/2; TT: θ
-    at φ = 0); finite_run : the boundary a count-based bisection with ``finite_run_accuracy``
-    finds (None if not computed); bias = finite_run − shear_rate.
+    shear_rate : the saddle-node of the cycle (TB: the largest γ̇* with a TB cycle; TT:
+    the smallest γ̇* with a TT cycle), to ``tol`` plus the integration error;
+    uncertainty : tol + the shift a 100× looser integration produces (first order, through
+    ``slope`` = d(max G)/dγ̇*); cycle_start / cycle_alpha13 : the cycle at the saddle-node
+    on its section (TB: φ at θ = π/2; TT: θ at φ = 0) and its α13.
+    finite_run : the boundary a count-based bisection on classify() with
+    ``finite_run_accuracy`` finds (None when not computed); bias = finite_run − shear_rate
+    (expected > 0 for TB, < 0 for TT: a slowly rotating angle is counted as bounded).
+    sqrt_fit : the zero of a fit of f² on the rotating side (see :func:`sqrt_law_fit`),
+    when computed.
     """
 
     kind: str
@@ -608,6 +768,7 @@ class Transition:
     finite_run: float | None = None
     finite_run_seconds: float | None = None
     finite_run_accuracy: dict | None = None
+    sqrt_fit: dict | None = None
 
     @property
     def bias(self):
@@ -619,78 +780,103 @@ class Transition:
         return d
 
 
+#: (section, n_theta, n_phi) of the cycle that ends at each transition
 _TRANSITION_SECTIONS = {"TB": (SECTION_THETA, 1, 0), "TT": (SECTION_PHI, 0, 1)}
 
 
-def cycle_exists(model: DeformableModel, kind: str, settings: MapSettings = MapSettings()):
-    """max over the section of the TB (kind='TB') or TT cycle function: ≥ 0 where such a
-    cycle exists, < 0 where the other angle rotates."""
+def cycle_exists(model: DeformableModel, kind: str, settings: MapSettings = MapSettings()) -> Extremum:
+    """max over the section of the TB (kind 'TB') or TT cycle function: ≥ 0 where such a
+    cycle exists, < 0 where the other angle rotates (−π when it rotates fast)."""
     section, nt, nph = _TRANSITION_SECTIONS[kind]
     return CycleFunction(model, section, nt, nph, settings).extremum("max")
 
 
-def _auto_bracket(ind: _Indicator, kind: str, guess_lo: float, guess_hi: float):
-    """Expand geometrically until the TB (TT) cycle exists at the low (high) end and not
-    at the other."""
-    exists_lo_wanted = kind == "TB"
-    lo, hi = guess_lo, guess_hi
-    for _ in range(12):
-        e_lo = ind.extremum(lo, "max").value >= 0
-        if e_lo == exists_lo_wanted:
-            break
-        lo /= 2.0
-    else:
-        raise ValueError(f"no γ̇* bracket found for the {kind} transition below {lo:g}")
-    for _ in range(12):
-        e_hi = ind.extremum(hi, "max").value >= 0
-        if e_hi != exists_lo_wanted:
-            break
-        lo = hi  # hi had the low-end property: it is a better lower end
-        hi *= 2.0
-    else:
-        raise ValueError(f"no γ̇* bracket found for the {kind} transition above {hi:g}")
+def _transition_family(model, kind: str):
+    """(factory of the control parameter, whether the cycle of ``kind`` exists on the low
+    side of its boundary, the parameter's name, a first bracket guess).
+
+    Deformable cell: γ̇*; TB cycles exist below γ̇*_tb, TT cycles above γ̇*_tt.
+    Fixed shape: U_e (∝ 1/γ̇*); TT cycles exist below its TT boundary, TB above its own.
+    """
+    if kind not in _TRANSITION_SECTIONS:
+        raise ValueError(f"kind must be TB or TT; got {kind!r}")
+    if isinstance(model, DeformableModel):
+        return model.with_shear_rate, kind == "TB", "γ̇*", (0.005, 0.1)
+    if isinstance(model, FixedShapeModel):
+        return model.with_U_e, kind == "TT", "U_e", (0.1, 2.0)
+    raise ValueError(f"transition needs a DeformableModel or FixedShapeModel; got {type(model).__name__}")
+
+
+#: range of the control parameter searched for a transition (spec: γ̇* from 1e-4 to 1e3)
+TRANSITION_SEARCH_RANGE = (1e-4, 1e3)
+
+
+class TransitionNotFound(ValueError):
+    """The automatic bracket search found no such transition in TRANSITION_SEARCH_RANGE
+    (e.g. a viscous cell that never tank-treads)."""
+
+
+def _transition_bracket(ind: _Indicator, kind: str, exists_low: bool, lo: float, hi: float,
+                        name: str):
+    """Expand (lo, hi) geometrically (within TRANSITION_SEARCH_RANGE) until the cycle
+    exists at the end where it should and not at the other."""
+    exists = lambda g: ind.extremum(g, "max").value >= 0  # noqa: E731
+    floor, ceiling = TRANSITION_SEARCH_RANGE
+    regime = {"TB": "tumbling", "TT": "tank-treading"}[kind]
+    while exists(lo) != exists_low:
+        if lo <= floor:
+            where = "below" if exists_low else "above"
+            raise TransitionNotFound(f"no {kind} ({regime}) cycle found {where} the boundary: "
+                                     f"{name} searched down to {floor:g}")
+        hi, lo = lo, max(lo / 2.0, floor)
+    while exists(hi) == exists_low:
+        if hi >= ceiling:
+            state = "persists" if exists_low else "never appears"
+            raise TransitionNotFound(f"the {kind} ({regime}) cycle {state} for {name} up to "
+                                     f"{ceiling:g}: no {kind} transition in that range")
+        lo, hi = hi, min(hi * 2.0, ceiling)
     return lo, hi
 
 
-def transition(model: DeformableModel, kind: str, tol=1e-6, bracket=None,
+def transition(model, kind: str, tol=1e-6, bracket=None,
                settings: MapSettings = MapSettings(), uncertainty_rtol_factor=100.0,
                finite_run: bool = False, finite_run_accuracy: Accuracy = Accuracy(),
                initial=None) -> Transition:
-    """γ̇*_tb (kind 'TB') or γ̇*_tt ('TT') of a deformable model by root finding on the
-    saddle-node of the cycle (spec 1.4); its shear rate is ignored.
+    """The TB or TT boundary: the saddle-node of the TB (TT) cycle, by Brent's method on
+    max G in the control parameter (spec 1.4).
 
-    bracket : (LO, HI) in γ̇*, or None to search from (0.005, 0.1) outwards.
-    finite_run : also bisect on classify() counts with ``finite_run_accuracy`` (the naive,
-    biased estimate) to the same tolerance.
+    Deformable cell (the model's own shear rate is ignored): γ̇*_tb (kind 'TB', the
+    largest γ̇* of TB) or γ̇*_tt ('TT', the smallest γ̇* of TT). Fixed shape (its U_e is
+    ignored): the U_e where TB begins (kind 'TB') or TT ends ('TT'); the result's
+    ``shear_rate`` field then holds that U_e.
+    bracket : (LO, HI) on the two sides of the boundary, or None to search outwards from
+    (0.005, 0.1) in γ̇* (fixed shape: (0.1, 2) in U_e). finite_run : also bisect on
+    classify() counts with ``finite_run_accuracy`` (the naive estimate this search corrects).
     """
     t0 = time.perf_counter()
-    if kind not in _TRANSITION_SECTIONS:
-        raise ValueError(f"kind must be TB or TT; got {kind!r}")
-    if not isinstance(model, DeformableModel):
-        raise ValueError(f"transition needs a DeformableModel; got {type(model).__name__}")
-    tol = _validate_tol(tol)
+    factory, exists_low, name, guess = _transition_family(model, kind)
+    tol = require_finite("tol", tol, positive=True)
     section, nt, nph = _TRANSITION_SECTIONS[kind]
-    ind = _Indicator(model.with_shear_rate, section, nt, nph, settings)
+    ind = _Indicator(factory, section, nt, nph, settings)
     if bracket is None:
-        lo, hi = _auto_bracket(ind, kind, 0.005, 0.1)
+        lo, hi = _transition_bracket(ind, kind, exists_low, *guess, name)
     else:
         lo, hi = _validate_bracket(bracket, "bracket", positive=True)
         e_lo = ind.extremum(lo, "max").value >= 0
         e_hi = ind.extremum(hi, "max").value >= 0
         if e_lo == e_hi:
             state = "exists" if e_lo else "does not exist"
-            raise ValueError(f"bracket [{lo:g}, {hi:g}]: the {kind} cycle {state} at both "
+            raise ValueError(f"bracket [{lo:g}, {hi:g}]: a {kind} cycle {state} at both "
                              f"ends; give LO, HI on the two sides of the transition")
     root = _edge(ind, "max", lo, hi, tol)
     ext = ind.extremum(root, "max")
-    # slope of the extremum in γ̇* and the integration-error share of the uncertainty
+    # slope of max G in γ̇* (for the error propagation) from two nearby points
     step = max(10 * tol, 1e-6 * root)
-    g_plus = ind.extremum(min(root + step, hi), "max").value
-    g_minus = ind.extremum(max(root - step, lo), "max").value
-    slope = (g_plus - g_minus) / (min(root + step, hi) - max(root - step, lo))
-    coarse = MapSettings(**{**asdict(settings), "rtol": settings.rtol * uncertainty_rtol_factor,
-                            "atol": settings.atol * uncertainty_rtol_factor})
-    g_coarse = CycleFunction(model.with_shear_rate(root), section, nt, nph, coarse).extremum("max").value
+    a, b = max(root - step, lo), min(root + step, hi)
+    slope = (ind.extremum(b, "max").value - ind.extremum(a, "max").value) / (b - a)
+    coarse = settings.but(rtol=settings.rtol * uncertainty_rtol_factor,
+                          atol=settings.atol * uncertainty_rtol_factor)
+    g_coarse = CycleFunction(factory(root), section, nt, nph, coarse).extremum("max").value
     shift = abs(g_coarse - ext.value) / abs(slope) if slope != 0 else math.inf
     result = Transition(kind, root, tol + shift, tol, ext.start, ext.alpha13, slope,
                         ind.evaluations, time.perf_counter() - t0)
@@ -703,33 +889,95 @@ def transition(model: DeformableModel, kind: str, tol=1e-6, bracket=None,
     return result
 
 
-def finite_run_boundary(model: DeformableModel, kind: str, bracket, tol,
-                        accuracy: Accuracy = Accuracy(), initial=None) -> float:
-    """The naive boundary: bisection in γ̇* on classify(...).regime == kind with a finite
-    run. Biased towards the rotating side (a slowly rotating angle is counted bounded)."""
+def finite_run_boundary(model, kind: str, bracket, tol, accuracy: Accuracy = Accuracy(),
+                        initial=None) -> float:
+    """The naive boundary: bisection in the control parameter (γ̇* for the deformable
+    cell, U_e for a fixed shape) on classify(...).regime == kind with a finite run
+    (``accuracy``), to tol. It is biased towards the rotating side: near γ̇*_tb φ turns
+    at a rate ∝ √(γ̇* − γ̇*_tb) and is counted as bounded while it makes fewer than two
+    turns in the run (likewise θ below γ̇*_tt)."""
     from reduced_model.observables import classify
+    factory, want_low, _, _ = _transition_family(model, kind)
     lo, hi = bracket
-    is_kind = lambda g: classify(model.with_shear_rate(g), accuracy, initial).regime == kind  # noqa: E731
-    # TB below the boundary, TT above it
-    want_low = kind == "TB"
-    if is_kind(lo) != want_low or is_kind(hi) == want_low:
-        # the finite-run boundary must lie in the bracket; widen once each way
-        lo, hi = lo / 2.0, hi * 2.0
+
+    def low_side(x):
+        return (classify(factory(x), accuracy, initial).regime == kind) == want_low
+
+    for _ in range(8):
+        if low_side(lo):
+            break
+        lo /= 1.5
+    for _ in range(8):
+        if not low_side(hi):
+            break
+        hi *= 1.5
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
-        if is_kind(mid) == want_low:
+        if low_side(mid):
             lo = mid
         else:
             hi = mid
     return 0.5 * (lo + hi)
 
 
-def transitions(model: DeformableModel, tol=1e-6, settings: MapSettings = MapSettings(),
+def sqrt_law_fit(model, kind: str, boundary: float, offsets, accuracy: Accuracy | None = None,
+                 initial=None, workers=None) -> dict:
+    """Count-based but unbiased boundary (a cross-check of :func:`transition`): measure
+    the frequency on the rotating side at boundary ± offsets (TB: f_φ; TT: f_θ) with long
+    runs, and extrapolate f² to zero (spec 1.4: frequencies vanish like a square root).
+
+    Two fits of f² against the parameter: a straight line through the three points
+    nearest the boundary, and a parabola through all of them (≥ 4 offsets); ``zero`` is the
+    parabola's zero (the line's with 3 offsets), ``uncertainty`` the distance between the
+    two zeros plus the line's statistical error — the square-root law holds only close to
+    the saddle-node, so the spread of the fits, not the scatter of f, dominates.
+    Returns {'zero', 'uncertainty', 'zero_linear', 'parameter', 'f', 'f_stderr',
+    'f2_over_offset'}.
+    """
+    from reduced_model.sweeps import sweep
+    factory, exists_low, _, _ = _transition_family(model, kind)
+    offsets = np.sort(np.asarray(offsets, dtype=float))
+    if offsets.size < 3 or np.any(offsets <= 0) or not np.all(np.isfinite(offsets)):
+        raise ValueError("offsets must be at least three positive finite numbers")
+    sign = 1.0 if exists_low else -1.0      # the rotating side is where the cycle is gone
+    x = boundary + sign * offsets
+    acc = accuracy or Accuracy(t_transient=3000.0, t_measure=4.0e4, stop_sections=0,
+                               max_events=400_000)
+    res = sweep([factory(float(v)) for v in x], acc, initial, workers=workers)
+    f = res.f_phi if kind == "TB" else res.f_theta
+    se = res.f_phi_stderr if kind == "TB" else res.f_theta_stderr
+    y = f ** 2
+    # straight line through the three nearest points, with its statistical error
+    coef = np.polyfit(x[:3], y[:3], 1)
+    zero_lin = float(-coef[1] / coef[0])
+    resid = y[:3] - np.polyval(coef, x[:3])
+    stat = float(np.sqrt(resid @ resid) / abs(coef[0]))
+    zero = zero_lin
+    if offsets.size >= 4:
+        quad = np.polyfit(x, y, 2)
+        roots = np.roots(quad)
+        roots = roots[np.isreal(roots)].real
+        if roots.size:
+            zero = float(roots[np.argmin(np.abs(roots - zero_lin))])
+    return {"zero": zero, "uncertainty": abs(zero - zero_lin) + stat, "zero_linear": zero_lin,
+            "parameter": x, "f": f, "f_stderr": se, "f2_over_offset": y / offsets}
+
+
+def transitions(model, tol=1e-6, settings: MapSettings = MapSettings(),
                 finite_run: bool = False, finite_run_accuracy: Accuracy = Accuracy(),
                 brackets=None, initial=None) -> dict:
-    """Both transitions {'TB': Transition, 'TT': Transition} of a deformable model."""
+    """Both transitions of a model: {'TB': Transition, 'TT': Transition}. A transition
+    the automatic search does not find in TRANSITION_SEARCH_RANGE is left out, and its
+    reason is given under 'missing' ({kind: message}); given brackets must hold theirs."""
     brackets = brackets or {}
-    return {k: transition(model, k, tol, brackets.get(k), settings,
-                          finite_run=finite_run, finite_run_accuracy=finite_run_accuracy,
-                          initial=initial)
-            for k in ("TB", "TT")}
+    out, missing = {}, {}
+    for kind in ("TB", "TT"):
+        try:
+            out[kind] = transition(model, kind, tol, brackets.get(kind), settings,
+                                   finite_run=finite_run,
+                                   finite_run_accuracy=finite_run_accuracy, initial=initial)
+        except TransitionNotFound as exc:
+            missing[kind] = str(exc)
+    if missing:
+        out["missing"] = missing
+    return out
