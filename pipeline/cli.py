@@ -19,6 +19,9 @@ COMMAND_MODULES = (
     "pipeline.commands.reduced",
     "pipeline.commands.mesh",
     "pipeline.commands.demo",
+    "pipeline.commands.searches",
+    "pipeline.commands.scenes",
+    "pipeline.commands.calibration",
 )
 
 
