@@ -23,7 +23,7 @@ from scipy.integrate import solve_ivp
 
 from reduced_model import integrators as I
 from reduced_model.models import DeformableModel, FixedShapeModel
-from reduced_model.rhs import rhs_numpy
+from reduced_model.rhs import model_tag, rhs_numpy
 from reduced_model.simulate import Accuracy, run, trajectory
 
 FIXED = FixedShapeModel((1.0, 0.25, 1.0), 0.78)    # 1:1 locked: both angles rotate
@@ -53,30 +53,30 @@ def machine() -> str:
 
 
 @numba.njit(parallel=True, cache=True)
-def _many_fixed_steps(method, f_rhs, params, y0, h, n_steps, out):
+def _many_fixed_steps(method, model_code, params, y0, h, n_steps, out):
     for i in numba.prange(params.shape[0]):
-        I.integrate_fixed_steps_with(method, f_rhs, params[i], y0, h, n_steps, out[i])
+        I.integrate_fixed_steps(method, model_code, params[i], y0, h, n_steps, out[i])
 
 
 def per_step_table(quick: bool):
     rows = []
     n_steps = 200_000 if quick else 1_000_000
     for name, model in (("fixed", FIXED), ("deformable", DEFORMABLE)):
-        f_rhs = I.rhs_function(model.code)
+        model_code = model_tag(model.code)
         p = model.params()
         for method in ("rk4", "dopri5", "dop853"):
             code = I.METHOD_CODES[method]
             out = np.empty(3)
             h = 0.02 if model is DEFORMABLE else 0.05
-            I.integrate_fixed_steps_with(code, f_rhs, p, np.zeros(3), h, 10, out)
-            t1 = median_time(lambda: I.integrate_fixed_steps_with(code, f_rhs, p, np.zeros(3), h, n_steps, out))
+            I.integrate_fixed_steps(code, model_code, p, np.zeros(3), h, 10, out)
+            t1 = median_time(lambda: I.integrate_fixed_steps(code, model_code, p, np.zeros(3), h, n_steps, out))
             # both cores: as many independent trajectories as threads, each n_steps/threads
             threads = numba.get_num_threads()
             params = np.tile(p, (threads * 4, 1))
             outs = np.empty((params.shape[0], 3))
             per = n_steps // 4
-            _many_fixed_steps(code, f_rhs, params, np.zeros(3), h, 10, outs)
-            t2 = median_time(lambda: _many_fixed_steps(code, f_rhs, params, np.zeros(3), h, per, outs))
+            _many_fixed_steps(code, model_code, params, np.zeros(3), h, 10, outs)
+            t2 = median_time(lambda: _many_fixed_steps(code, model_code, params, np.zeros(3), h, per, outs))
             rows.append((name, method, 1e9 * t1 / n_steps, 1e9 * t2 / (per * params.shape[0])))
     print("\n1. Compiled fixed-step kernels: ns per step per trajectory (median of 5)")
     print(f"   {'model':<11s} {'method':<8s} {'1 core':>10s} {'all cores':>10s}")
@@ -97,8 +97,7 @@ def scipy_rhs(model):
 
 
 def I_rhs(code, y, p, out):
-    from reduced_model.rhs import rhs
-    rhs(code, y, p, out)
+    out[:] = rhs_numpy(code, y, p)
 
 
 def scipy_per_step(rows, quick: bool):

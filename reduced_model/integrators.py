@@ -1,10 +1,9 @@
 """Compiled integrators of the reduced model, generic over the right-hand sides.
 
-The kernels named ``*_with`` take the right-hand side itself (a compiled function
-``f_rhs(y, p, dydt)`` of :mod:`reduced_model.rhs`) as their first-class argument, so
-that numba compiles one specialised, inlined copy per model (a runtime model code costs
-a factor ~2 in speed). The functions without the suffix take the integer model code
-and dispatch once.
+Every kernel takes the model as its compile-time tag (``rhs.model_tag(code)``, a tuple whose
+length names the model) and calls the scalar, tuple-returning right-hand side: numba
+compiles one specialised copy per model, and every kernel is cached on disk (a compiled
+function handed over as an argument would not be: its type differs in every process).
 
 Methods (``METHOD_*``):
 
@@ -38,8 +37,7 @@ import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as _dop853
 from scipy.integrate._ivp.rk import RK45 as _RK45
 
-from reduced_model.rhs import (MODEL_DEFORMABLE, MODEL_FIXED, rhs, rhs_deformable, rhs_fixed,
-                               rhs_ks)
+from reduced_model.rhs import rhs, rhs_into
 
 METHOD_RK4 = 0
 METHOD_DOPRI5 = 1
@@ -132,30 +130,28 @@ def _new_work():
 
 
 # --- explicit Runge–Kutta ----------------------------------------------------------
-@numba.njit(cache=True, error_model="numpy")
-def _rk4_stages_with(f_rhs, p, y, f, h, K, ytmp, ynew):
-    """Classical RK4 written out (the hot path of fixed-step runs)."""
-    k2 = K[1]
-    k3 = K[2]
-    k4 = K[3]
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _rk4_stages(model, p, y, f, h, K, ytmp, ynew):
+    """Classical RK4 written out on scalars (the hot path of fixed-step runs)."""
+    y0 = y[0]
+    y1 = y[1]
+    y2 = y[2]
+    a0 = f[0]
+    a1 = f[1]
+    a2 = f[2]
     half = 0.5 * h
-    for j in range(3):
-        ytmp[j] = y[j] + half * f[j]
-    f_rhs(ytmp, p, k2)
-    for j in range(3):
-        ytmp[j] = y[j] + half * k2[j]
-    f_rhs(ytmp, p, k3)
-    for j in range(3):
-        ytmp[j] = y[j] + h * k3[j]
-    f_rhs(ytmp, p, k4)
+    b0, b1, b2 = rhs(model, y0 + half * a0, y1 + half * a1, y2 + half * a2, p)
+    c0, c1, c2 = rhs(model, y0 + half * b0, y1 + half * b1, y2 + half * b2, p)
+    d0, d1, d2 = rhs(model, y0 + h * c0, y1 + h * c1, y2 + h * c2, p)
     sixth = h / 6.0
-    for j in range(3):
-        ynew[j] = y[j] + sixth * (f[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
+    ynew[0] = y0 + sixth * (a0 + 2.0 * (b0 + c0) + d0)
+    ynew[1] = y1 + sixth * (a1 + 2.0 * (b1 + c1) + d1)
+    ynew[2] = y2 + sixth * (a2 + 2.0 * (b2 + c2) + d2)
     return 3
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _erk_stages_with(f_rhs, p, y, f, h, tab, K, ytmp, ynew):
+def _erk_stages(model, p, y, f, h, tab, K, ytmp, ynew):
     """Stages of explicit tableau ``tab`` from (y, f = rhs(y)); writes y_{n+1} into ynew."""
     s = TAB_STAGES[tab]
     for j in range(3):
@@ -166,7 +162,7 @@ def _erk_stages_with(f_rhs, p, y, f, h, tab, K, ytmp, ynew):
             for m in range(i):
                 acc += TAB_A[tab, i, m] * K[m, j]
             ytmp[j] = y[j] + h * acc
-        f_rhs(ytmp, p, K[i])
+        rhs_into(model, ytmp, p, K[i])
     for j in range(3):
         acc = 0.0
         for m in range(s):
@@ -213,14 +209,14 @@ def _erk_error_norm(tab, y, ynew, h, K, rtol, atol):
 
 # --- Rosenbrock ----------------------------------------------------------------------
 @numba.njit(cache=True, error_model="numpy")
-def _jacobian_fd_with(f_rhs, p, y, f, jac, ytmp, ftmp):
+def _jacobian_fd(model, p, y, f, jac, ytmp, ftmp):
     """Forward-difference Jacobian ∂f_i/∂y_j of the 3×3 system."""
     for j in range(3):
         for i in range(3):
             ytmp[i] = y[i]
         dy = 1.4901161193847656e-08 * max(1.0, abs(y[j]))
         ytmp[j] = y[j] + dy
-        f_rhs(ytmp, p, ftmp)
+        rhs_into(model, ytmp, p, ftmp)
         for i in range(3):
             jac[i, j] = (ftmp[i] - f[i]) / dy
 
@@ -266,7 +262,7 @@ def _lu_solve3(lu, piv, b):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _rosenbrock_step_with(f_rhs, p, y, f, h, jac, lu, K, V, ynew, err):
+def _rosenbrock_step(model, p, y, f, h, jac, lu, K, V, ynew, err):
     """One Kaps–Rentrop step of size h with Jacobian ``jac`` at y; returns rhs evaluations.
 
     K rows 0..3 hold g1..g4; V rows 0..1 are scratch. err receives the embedded error.
@@ -291,13 +287,13 @@ def _rosenbrock_step_with(f_rhs, p, y, f, h, jac, lu, K, V, ynew, err):
     _lu_solve3(lu, piv, g1)
     for j in range(3):
         ytmp[j] = y[j] + _A21 * g1[j]
-    f_rhs(ytmp, p, ftmp)
+    rhs_into(model, ytmp, p, ftmp)
     for j in range(3):
         g2[j] = ftmp[j] + _C21 * g1[j] / h
     _lu_solve3(lu, piv, g2)
     for j in range(3):
         ytmp[j] = y[j] + _A31 * g1[j] + _A32 * g2[j]
-    f_rhs(ytmp, p, ftmp)
+    rhs_into(model, ytmp, p, ftmp)
     for j in range(3):
         g3[j] = ftmp[j] + (_C31 * g1[j] + _C32 * g2[j]) / h
     _lu_solve3(lu, piv, g3)
@@ -320,7 +316,7 @@ def _scaled_rms(err, y, ynew, rtol, atol):
 
 # --- one step of any method --------------------------------------------------------
 @numba.njit(cache=True, error_model="numpy")
-def substep_with(method, f_rhs, p, y, f, tau, K, V, jac, lu, out):
+def substep(method, model, p, y, f, tau, K, V, jac, lu, out):
     """One step of length tau with no error control (used to locate events on the
     method's own solution). Returns the number of rhs evaluations."""
     if tau <= 0.0:
@@ -328,15 +324,15 @@ def substep_with(method, f_rhs, p, y, f, tau, K, V, jac, lu, out):
             out[j] = y[j]
         return 0
     if method == METHOD_ROSENBROCK:
-        return _rosenbrock_step_with(f_rhs, p, y, f, tau, jac, lu, K, V, out, V[2])
+        return _rosenbrock_step(model, p, y, f, tau, jac, lu, K, V, out, V[2])
     if method == METHOD_RK4:
-        return _rk4_stages_with(f_rhs, p, y, f, tau, K, V[0], out)
+        return _rk4_stages(model, p, y, f, tau, K, V[0], out)
     tab = 2 if method == METHOD_DOP853 else 1
-    return _erk_stages_with(f_rhs, p, y, f, tau, tab, K, V[0], out)
+    return _erk_stages(model, p, y, f, tau, tab, K, V[0], out)
 
 
-@numba.njit(cache=True, error_model="numpy")
-def advance_with(method, f_rhs, p, y, f, h, h_max, rtol, atol, K, V, jac, lu, ynew, fnew, counters):
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def advance(method, model, p, y, f, h, h_max, rtol, atol, K, V, jac, lu, ynew, fnew, counters):
     """Take one accepted step from (y, f) starting with trial size h.
 
     Writes y_{n+1} into ynew and rhs(y_{n+1}) into fnew; returns (h_taken, h_next,
@@ -344,11 +340,11 @@ def advance_with(method, f_rhs, p, y, f, h, h_max, rtol, atol, K, V, jac, lu, yn
     The Rosenbrock Jacobian ``jac`` is computed here at y (once per accepted step).
     """
     if method == METHOD_RK4:
-        counters[0] += _rk4_stages_with(f_rhs, p, y, f, h, K, V[0], ynew) + 1
-        f_rhs(ynew, p, fnew)
+        counters[0] += _rk4_stages(model, p, y, f, h, K, V[0], ynew) + 1
+        rhs_into(model, ynew, p, fnew)
         return h, h, STATUS_OK
     if method == METHOD_ROSENBROCK:
-        _jacobian_fd_with(f_rhs, p, y, f, jac, V[0], V[1])
+        _jacobian_fd(model, p, y, f, jac, V[0], V[1])
         counters[0] += 3
     tab = 2 if method == METHOD_DOP853 else 1
     if method == METHOD_ROSENBROCK:
@@ -360,13 +356,13 @@ def advance_with(method, f_rhs, p, y, f, h, h_max, rtol, atol, K, V, jac, lu, yn
         if h < h_min:
             return h, h, STATUS_STEP_UNDERFLOW
         if method == METHOD_ROSENBROCK:
-            counters[0] += _rosenbrock_step_with(f_rhs, p, y, f, h, jac, lu, K, V, ynew, V[2])
-            f_rhs(ynew, p, fnew)
+            counters[0] += _rosenbrock_step(model, p, y, f, h, jac, lu, K, V, ynew, V[2])
+            rhs_into(model, ynew, p, fnew)
             counters[0] += 1
             err = _scaled_rms(V[2], y, ynew, rtol, atol)
         else:
-            counters[0] += _erk_stages_with(f_rhs, p, y, f, h, tab, K, V[0], ynew)
-            f_rhs(ynew, p, fnew)
+            counters[0] += _erk_stages(model, p, y, f, h, tab, K, V[0], ynew)
+            rhs_into(model, ynew, p, fnew)
             counters[0] += 1
             s = TAB_STAGES[tab]
             for j in range(3):
@@ -388,7 +384,7 @@ def advance_with(method, f_rhs, p, y, f, h, h_max, rtol, atol, K, V, jac, lu, yn
 
 # --- event location ------------------------------------------------------------------
 @numba.njit(cache=True, error_model="numpy")
-def _locate_level_with(method, f_rhs, p, y, f, ynew, h, comp, level, K, V, jac, lu, out, fout):
+def _locate_level(method, model, p, y, f, ynew, h, comp, level, K, V, jac, lu, out, fout):
     """Sub-step τ∈(0, h] at which component ``comp`` equals ``level`` on the method's
     solution; Newton on τ with d y_comp/dτ = f_comp(y(τ)). Writes y(τ), f(y(τ))."""
     # linear guess between the step's end points
@@ -396,8 +392,8 @@ def _locate_level_with(method, f_rhs, p, y, f, ynew, h, comp, level, K, V, jac, 
     tau = h * (level - y[comp]) / span if span != 0.0 else 0.5 * h
     for _ in range(8):
         tau = min(max(tau, 1e-300), h)
-        substep_with(method, f_rhs, p, y, f, tau, K, V, jac, lu, out)
-        f_rhs(out, p, fout)
+        substep(method, model, p, y, f, tau, K, V, jac, lu, out)
+        rhs_into(model, out, p, fout)
         g = out[comp] - level
         slope = fout[comp]
         if slope == 0.0:
@@ -407,8 +403,8 @@ def _locate_level_with(method, f_rhs, p, y, f, ynew, h, comp, level, K, V, jac, 
         if abs(dtau) <= 1e-14 * max(h, 1e-300) + 1e-15:
             break
     tau = min(max(tau, 0.0), h)
-    substep_with(method, f_rhs, p, y, f, tau, K, V, jac, lu, out)
-    f_rhs(out, p, fout)
+    substep(method, model, p, y, f, tau, K, V, jac, lu, out)
+    rhs_into(model, out, p, fout)
     return tau
 
 
@@ -436,28 +432,28 @@ def _hermite_rate_root(y0, y1, m0, m1, h):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _locate_extremum_with(method, f_rhs, p, y, f, ynew, fnew, h, comp, K, V, jac, lu, out, fout):
+def _locate_extremum(method, model, p, y, f, ynew, fnew, h, comp, K, V, jac, lu, out, fout):
     """Sub-step τ at which the rate of ``comp`` vanishes: Hermite guess, then secant on
     f_comp(y(τ)) with the method's own sub-steps. Writes y(τ) and f(y(τ))."""
     s0 = _hermite_rate_root(y[comp], ynew[comp], f[comp], fnew[comp], h)
     ta = s0 * h
     tb = min(h, ta + 1e-3 * h) if ta < 0.5 * h else max(0.0, ta - 1e-3 * h)
-    substep_with(method, f_rhs, p, y, f, ta, K, V, jac, lu, out)
-    f_rhs(out, p, fout)
+    substep(method, model, p, y, f, ta, K, V, jac, lu, out)
+    rhs_into(model, out, p, fout)
     ga = fout[comp]
     for _ in range(10):
-        substep_with(method, f_rhs, p, y, f, tb, K, V, jac, lu, out)
-        f_rhs(out, p, fout)
+        substep(method, model, p, y, f, tb, K, V, jac, lu, out)
+        rhs_into(model, out, p, fout)
         gb = fout[comp]
         if gb == ga or gb == 0.0:
             break
         tc = tb - gb * (tb - ta) / (gb - ga)
         ta, ga = tb, gb
         tb = min(max(tc, 0.0), h)
-        if abs(tb - ta) <= 1e-13 * h:
+        if abs(tb - ta) <= 1e-11 * h:
             break
-    substep_with(method, f_rhs, p, y, f, tb, K, V, jac, lu, out)
-    f_rhs(out, p, fout)
+    substep(method, model, p, y, f, tb, K, V, jac, lu, out)
+    rhs_into(model, out, p, fout)
     return tb
 
 
@@ -486,7 +482,7 @@ def first_phi_level(phi0):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _step_to(method, f_rhs, p, t, target, h, h_max, rtol, atol, K, V, jac, lu, y, f, ynew,
+def _step_to(method, model, p, t, target, h, h_max, rtol, atol, K, V, jac, lu, y, f, ynew,
              fnew, counters):
     """One accepted step from (t, y) towards ``target``, clipped so as not to pass it.
 
@@ -498,7 +494,7 @@ def _step_to(method, f_rhs, p, t, target, h, h_max, rtol, atol, K, V, jac, lu, y
     if t + h_try >= target:
         h_try = target - t
         clipped = True
-    h_taken, h_next, st = advance_with(method, f_rhs, p, y, f, h_try, h_max, rtol, atol,
+    h_taken, h_next, st = advance(method, model, p, y, f, h_try, h_max, rtol, atol,
                                        K, V, jac, lu, ynew, fnew, counters)
     if st != STATUS_OK:
         return t, h_taken, h, st
@@ -509,13 +505,13 @@ def _step_to(method, f_rhs, p, t, target, h, h_max, rtol, atol, K, V, jac, lu, y
 
 # --- drivers -------------------------------------------------------------------------
 @numba.njit(cache=True, error_model="numpy")
-def integrate_observed_with(f_rhs, p, y0, t_transient, t_measure, method, h_init, rtol, atol,
+def integrate_observed(model, p, y0, t_transient, t_measure, method, h_init, rtol, atol,
                        h_max, max_steps, stop_sections, events, summary, y_final):
     """Integrate from y0 over t̃ ∈ [0, t_transient + t_measure]; observe after the transient.
 
     Parameters
     ----------
-    f_rhs, p : right-hand side code and its parameter vector (see :mod:`reduced_model.rhs`)
+    model, p : right-hand side code and its parameter vector (see :mod:`reduced_model.rhs`)
     y0 : (3,) initial (θ, φ, α13)
     t_transient, t_measure : durations in units 1/γ̇
     method : METHOD_* code; h_init : first (RK4: every) step; rtol, atol : tolerances of the
@@ -536,7 +532,7 @@ def integrate_observed_with(f_rhs, p, y0, t_transient, t_measure, method, h_init
     cap = events.shape[0]
     for j in range(3):
         y[j] = y0[j]
-    f_rhs(y, p, f)
+    rhs_into(model, y, p, f)
     counters[0] += 1
     t = 0.0
     t_end = t_transient + t_measure
@@ -562,7 +558,7 @@ def integrate_observed_with(f_rhs, p, y0, t_transient, t_measure, method, h_init
             status = STATUS_MAX_STEPS
             break
         target = t_end if measuring else t_transient
-        t_new, h_taken, h, st = _step_to(method, f_rhs, p, t, target, h, h_max, rtol, atol,
+        t_new, h_taken, h, st = _step_to(method, model, p, t, target, h, h_max, rtol, atol,
                                          K, V, jac, lu, y, f, ynew, fnew, counters)
         if st != STATUS_OK:
             status = st
@@ -573,14 +569,14 @@ def integrate_observed_with(f_rhs, p, y0, t_transient, t_measure, method, h_init
         steps += 1
         if measuring:
             while ynew[0] < theta_level:
-                tau = _locate_level_with(method, f_rhs, p, y, f, ynew, h_taken, 0, theta_level,
+                tau = _locate_level(method, model, p, y, f, ynew, h_taken, 0, theta_level,
                                     K, V, jac, lu, out, fout)
                 out[0] = theta_level
                 n_events = _record(events, n_events, cap, t + tau, out, EV_THETA_SECTION)
                 n_theta += 1
                 theta_level -= np.pi
             while ynew[1] < phi_level:
-                tau = _locate_level_with(method, f_rhs, p, y, f, ynew, h_taken, 1, phi_level,
+                tau = _locate_level(method, model, p, y, f, ynew, h_taken, 1, phi_level,
                                     K, V, jac, lu, out, fout)
                 out[1] = phi_level
                 n_events = _record(events, n_events, cap, t + tau, out, EV_PHI_SECTION)
@@ -590,7 +586,7 @@ def integrate_observed_with(f_rhs, p, y0, t_transient, t_measure, method, h_init
                 rising = f[c] > 0.0 and fnew[c] <= 0.0
                 falling = f[c] < 0.0 and fnew[c] >= 0.0
                 if rising or falling:
-                    tau = _locate_extremum_with(method, f_rhs, p, y, f, ynew, fnew, h_taken, c,
+                    tau = _locate_extremum(method, model, p, y, f, ynew, fnew, h_taken, c,
                                            K, V, jac, lu, out, fout)
                     kind = EV_THETA_MAX + 2 * c + (0 if rising else 1)
                     n_events = _record(events, n_events, cap, t + tau, out, kind)
@@ -643,7 +639,7 @@ def integrate_observed_with(f_rhs, p, y0, t_transient, t_measure, method, h_init
 
 
 @numba.njit(cache=True, error_model="numpy")
-def integrate_samples_with(f_rhs, p, y0, t_samples, method, h_init, rtol, atol, h_max,
+def integrate_samples(model, p, y0, t_samples, method, h_init, rtol, atol, h_max,
                       max_steps, out):
     """Trajectory at the increasing times ``t_samples`` (units 1/γ̇, first ≥ 0).
 
@@ -658,7 +654,7 @@ def integrate_samples_with(f_rhs, p, y0, t_samples, method, h_init, rtol, atol, 
     counters = np.zeros(2, dtype=np.int64)
     for j in range(3):
         y[j] = y0[j]
-    f_rhs(y, p, f)
+    rhs_into(model, y, p, f)
     counters[0] += 1
     t = 0.0
     h = min(h_init, h_max)
@@ -671,7 +667,7 @@ def integrate_samples_with(f_rhs, p, y0, t_samples, method, h_init, rtol, atol, 
                     for j in range(3):
                         out[kk, j] = np.nan
                 return STATUS_MAX_STEPS, steps, counters[0]
-            t, h_taken, h, st = _step_to(method, f_rhs, p, t, target, h, h_max, rtol, atol,
+            t, h_taken, h, st = _step_to(method, model, p, t, target, h, h_max, rtol, atol,
                                          K, V, jac, lu, y, f, ynew, fnew, counters)
             if st != STATUS_OK:
                 for kk in range(k, t_samples.shape[0]):
@@ -688,7 +684,7 @@ def integrate_samples_with(f_rhs, p, y0, t_samples, method, h_init, rtol, atol, 
 
 
 @numba.njit(cache=True, error_model="numpy")
-def integrate_fixed_steps_with(method, f_rhs, p, y0, h, n_steps, out):
+def integrate_fixed_steps(method, model, p, y0, h, n_steps, out):
     """n_steps steps of constant size h of any method, without error control (the
     Rosenbrock Jacobian is refreshed every step). Writes the final state into ``out``.
     Used to measure each method's convergence order."""
@@ -698,65 +694,11 @@ def integrate_fixed_steps_with(method, f_rhs, p, y0, h, n_steps, out):
     for j in range(3):
         y[j] = y0[j]
     for _ in range(n_steps):
-        f_rhs(y, p, f)
+        rhs_into(model, y, p, f)
         if method == METHOD_ROSENBROCK:
-            _jacobian_fd_with(f_rhs, p, y, f, jac, V[0], V[1])
-        substep_with(method, f_rhs, p, y, f, h, K, V, jac, lu, out)
+            _jacobian_fd(model, p, y, f, jac, V[0], V[1])
+        substep(method, model, p, y, f, h, K, V, jac, lu, out)
         for j in range(3):
             y[j] = out[j]
 
 
-# --- entry points taking the integer model code ------------------------------------
-# Plain Python: handing the compiled right-hand side to a ``*_with`` kernel from Python
-# keeps every kernel cacheable (passing it from compiled code would not be).
-def integrate_observed(model, p, y0, t_transient, t_measure, method, h_init, rtol, atol,
-                       h_max, max_steps, stop_sections, events, summary, y_final):
-    """:func:`integrate_observed_with` for the model code ``model`` (see its docstring)."""
-    integrate_observed_with(rhs_function(model), p, y0, t_transient, t_measure, method,
-                            h_init, rtol, atol, h_max, max_steps, stop_sections, events,
-                            summary, y_final)
-
-
-def integrate_samples(model, p, y0, t_samples, method, h_init, rtol, atol, h_max, max_steps, out):
-    """:func:`integrate_samples_with` for the model code ``model``."""
-    return integrate_samples_with(rhs_function(model), p, y0, t_samples, method, h_init, rtol,
-                                  atol, h_max, max_steps, out)
-
-
-def integrate_fixed_steps(method, model, p, y0, h, n_steps, out):
-    """:func:`integrate_fixed_steps_with` for the model code ``model``."""
-    integrate_fixed_steps_with(method, rhs_function(model), p, y0, h, n_steps, out)
-
-
-# Compatibility wrappers taking the model code inside compiled code (not cacheable and
-# slower in a hot loop; new code should call the ``*_with`` forms).
-@numba.njit(cache=True, error_model="numpy")
-def advance(method, model, p, y, f, h, h_max, rtol, atol, K, V, jac, lu, ynew, fnew, counters):
-    """:func:`advance_with` for the model code ``model`` (slower in a hot loop: prefer
-    the ``_with`` form with the right-hand side as an argument)."""
-    if model == MODEL_FIXED:
-        return advance_with(method, rhs_fixed, p, y, f, h, h_max, rtol, atol, K, V, jac, lu,
-                            ynew, fnew, counters)
-    if model == MODEL_DEFORMABLE:
-        return advance_with(method, rhs_deformable, p, y, f, h, h_max, rtol, atol, K, V, jac,
-                            lu, ynew, fnew, counters)
-    return advance_with(method, rhs_ks, p, y, f, h, h_max, rtol, atol, K, V, jac, lu, ynew,
-                        fnew, counters)
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _locate_level(method, model, p, y, f, ynew, h, comp, level, K, V, jac, lu, out, fout):
-    """:func:`_locate_level_with` for the model code ``model``."""
-    if model == MODEL_FIXED:
-        return _locate_level_with(method, rhs_fixed, p, y, f, ynew, h, comp, level, K, V, jac,
-                                  lu, out, fout)
-    if model == MODEL_DEFORMABLE:
-        return _locate_level_with(method, rhs_deformable, p, y, f, ynew, h, comp, level, K, V,
-                                  jac, lu, out, fout)
-    return _locate_level_with(method, rhs_ks, p, y, f, ynew, h, comp, level, K, V, jac, lu,
-                              out, fout)
-
-
-def rhs_function(model: int):
-    """The compiled right-hand side of a model code (for the ``*_with`` kernels)."""
-    return {MODEL_FIXED: rhs_fixed, MODEL_DEFORMABLE: rhs_deformable}.get(model, rhs_ks)

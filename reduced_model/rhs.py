@@ -25,6 +25,20 @@ MODEL_KS = 0
 MODEL_FIXED = 1
 MODEL_DEFORMABLE = 2
 MODEL_NAMES = {MODEL_KS: "ks", MODEL_FIXED: "fixed", MODEL_DEFORMABLE: "deformable"}
+#: What the compiled kernels take as ``model``: a tuple whose *length* names the model
+#: (1 KS, 2 fixed shape, 3 deformable). numba knows a tuple's length when it compiles, so
+#: each kernel is specialised per model — the dispatch costs nothing and the right-hand
+#: side is inlined — while the type stays the same in every process, so the kernels are
+#: cached on disk (a compiled function passed as an argument would be neither).
+MODEL_TAGS = {MODEL_KS: (0,), MODEL_FIXED: (0, 0), MODEL_DEFORMABLE: (0, 0, 0)}
+
+
+def model_tag(code: int) -> tuple:
+    """The compile-time tag of a model code (see MODEL_TAGS)."""
+    try:
+        return MODEL_TAGS[int(code)]
+    except KeyError:
+        raise ValueError(f"model code must be one of {sorted(MODEL_TAGS)}; got {code!r}") from None
 
 # --- fixed-shape / KS parameter layout ---------------------------------------
 P_F0, P_F1, P_D, P_UE, P_KIND, P_RATIO = range(6)
@@ -40,30 +54,39 @@ ROW_F1, ROW_F2, ROW_ALPHA12, ROW_SHAPE_F2, ROW_SHAPE_F3 = range(5)
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def rhs_ks(y, p, dydt):
-    """Pure Keller–Skalak (spec 1.1): B = f0 (f1 + 1/(f1 D))."""
+def rhs_ks(theta, phi, alpha, p):
+    """Pure Keller–Skalak (spec 1.1): B = f0 (f1 + 1/(f1 D)). Returns (dθ, dφ, dα13)/dt̃."""
     f0 = p[P_F0]
     f1 = p[P_F1]
     d = p[P_D]
     b = f0 * (f1 + 1.0 / (f1 * d))
-    c2t = np.cos(2.0 * y[0])
-    dydt[0] = 0.5 * (-1.0 + b * c2t)
-    dydt[1] = -c2t / (2.0 * f1 * d)
-    dydt[2] = 0.0
+    c2t = np.cos(2.0 * theta)
+    return 0.5 * (-1.0 + b * c2t), -c2t / (2.0 * f1 * d), 0.0
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def rhs_fixed(y, p, dydt):
-    """Fixed shape with an elastic barrier (spec 1.2, Skotheim–Secomb)."""
+def rhs_fixed(theta, phi, alpha, p):
+    """Fixed shape with an elastic barrier (spec 1.2, Skotheim–Secomb). Returns the rates."""
     f0 = p[P_F0]
     f1 = p[P_F1]
     d = p[P_D]
-    ds_dphi = barrier_slope(int(p[P_KIND]), y[1], p[P_RATIO])
-    c2t = np.cos(2.0 * y[0])
+    ds_dphi = barrier_slope(int(p[P_KIND]), phi, p[P_RATIO])
+    c2t = np.cos(2.0 * theta)
     dphi = -(p[P_UE] * ds_dphi + c2t) / (2.0 * f1 * d)
-    dydt[1] = dphi
-    dydt[0] = 0.5 * (-1.0 + f0 * f1 * c2t) - f0 * dphi
-    dydt[2] = 0.0
+    return 0.5 * (-1.0 + f0 * f1 * c2t) - f0 * dphi, dphi, 0.0
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def poly_row(p, row, a):
+    """(value, slope) at a of coefficient row ``row`` of the dense block (Horner), read
+    in place (no array view: this is on the hot path)."""
+    start = PD_COEF + row * N_COEF_ROW
+    value = p[start + N_COEF_ROW - 1]
+    slope = 0.0
+    for k in range(N_COEF_ROW - 2, -1, -1):
+        slope = slope * a + value
+        value = value * a + p[start + k]
+    return value, slope
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -80,9 +103,9 @@ def deformable_free_energy(p, alpha, phi):
     For Fa, the dependence of s on α13 through r enters ∂F/∂α13 only when the
     shape-term switch is on (the default leaves it out; spec 1.3).
     """
-    f1v, f1s = poly_value_and_slope(coef_row(p, ROW_F1), alpha)
-    f2v, f2s = poly_value_and_slope(coef_row(p, ROW_F2), alpha)
-    a12, a12s = poly_value_and_slope(coef_row(p, ROW_ALPHA12), alpha)
+    f1v, f1s = poly_row(p, ROW_F1, alpha)
+    f2v, f2s = poly_row(p, ROW_F2, alpha)
+    a12, a12s = poly_row(p, ROW_ALPHA12, alpha)
     r = (1.0 + a12) / (1.0 - a12)
     kind = int(p[PD_KIND])
     s, ds_dphi, ds_dr = barrier_profile(kind, phi, r)
@@ -101,35 +124,45 @@ def shape_equation_rates(p):
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def rhs_deformable(y, p, dydt):
+def rhs_deformable(theta, phi, alpha, p):
     """Deformable cell (spec 1.3): θ, φ with coefficients at the current α13, and α13."""
-    alpha = y[2]
     shear = p[PD_SHEAR]
-    F, dF_dphi, dF_dalpha, r = deformable_free_energy(p, alpha, y[1])
+    F, dF_dphi, dF_dalpha, r = deformable_free_energy(p, alpha, phi)
     f0 = 2.0 / (r + 1.0 / r)
     f1 = 0.5 * (r - 1.0 / r)
-    f2, _ = poly_value_and_slope(coef_row(p, ROW_SHAPE_F2), alpha)
-    f3, _ = poly_value_and_slope(coef_row(p, ROW_SHAPE_F3), alpha)
+    f2, _ = poly_row(p, ROW_SHAPE_F2, alpha)
+    f3, _ = poly_row(p, ROW_SHAPE_F3, alpha)
     c0 = 3.0 * f2 / (8.0 * np.pi * f1)
     d = 1.0 + f2 * (p[PD_ETA_IN] - 1.0) + f2 * f3 * p[PD_ETA_MB]
-    c2t = np.cos(2.0 * y[0])
+    c2t = np.cos(2.0 * theta)
     dphi = -(c0 / (shear * p[PD_VSTAR]) * dF_dphi + c2t) / (2.0 * f1 * d)
-    dydt[1] = dphi
-    dydt[0] = 0.5 * (-1.0 + f0 * f1 * c2t) - f0 * dphi
     a0, a1 = shape_equation_rates(p)
     ratio = alpha / p[PD_ALPHA_MAX]
-    dydt[2] = (1.0 - ratio * ratio) * (-(a0 / shear) * dF_dalpha + a1 * np.sin(2.0 * y[0]))
+    dalpha = (1.0 - ratio * ratio) * (-(a0 / shear) * dF_dalpha + a1 * np.sin(2.0 * theta))
+    return 0.5 * (-1.0 + f0 * f1 * c2t) - f0 * dphi, dphi, dalpha
 
 
 @numba.njit(cache=True, error_model="numpy")
-def rhs(model, y, p, dydt):
-    """Dispatch to the right-hand side of ``model`` (MODEL_KS, MODEL_FIXED, MODEL_DEFORMABLE)."""
-    if model == MODEL_FIXED:
-        rhs_fixed(y, p, dydt)
-    elif model == MODEL_DEFORMABLE:
-        rhs_deformable(y, p, dydt)
-    else:
-        rhs_ks(y, p, dydt)
+def rhs(model, theta, phi, alpha, p):
+    """Rates (dθ, dφ, dα13)/dt̃ of the model tagged ``model`` (see MODEL_TAGS).
+
+    Scalars in and a tuple out: on the hot path no arrays pass between compiled functions
+    but the parameter vector (their reference counting costs ~25 ns a call).
+    """
+    if len(model) == 2:
+        return rhs_fixed(theta, phi, alpha, p)
+    if len(model) == 3:
+        return rhs_deformable(theta, phi, alpha, p)
+    return rhs_ks(theta, phi, alpha, p)
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def rhs_into(model, y, p, dydt):
+    """dydt[:] = rhs(model, *y, p) (inlined, for the array-based integrator stages)."""
+    d0, d1, d2 = rhs(model, y[0], y[1], y[2], p)
+    dydt[0] = d0
+    dydt[1] = d1
+    dydt[2] = d2
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -147,6 +180,6 @@ def alpha_relaxation_rate(p, alpha):
 
 def rhs_numpy(model: int, y, p) -> np.ndarray:
     """Convenience: dy/dt̃ as a new array (for tests and scipy comparisons)."""
-    out = np.empty(3)
-    rhs(model, np.asarray(y, dtype=float), np.asarray(p, dtype=float), out)
-    return out
+    y = np.asarray(y, dtype=float)
+    return np.array(rhs(model_tag(model), float(y[0]), float(y[1]), float(y[2]),
+                        np.asarray(p, dtype=float)))

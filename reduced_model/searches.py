@@ -49,12 +49,11 @@ from scipy.optimize import brentq, minimize_scalar
 
 from reduced_model import integrators as _int
 from reduced_model.models import DeformableModel, FixedShapeModel, require_finite
-from reduced_model.rhs import MODEL_DEFORMABLE, PD_ALPHA_MAX
+from reduced_model.rhs import MODEL_DEFORMABLE, PD_ALPHA_MAX, model_tag, rhs_into
 from reduced_model.simulate import Accuracy, choose_method
 
-#: See :data:`reduced_model.sweeps.CACHE_KERNELS`: kernels taking the right-hand side as an
-#: argument are never loaded from numba's cache, so they are not cached.
-CACHE_KERNELS = False
+#: the section-map kernels take the integer model code, so numba can cache them
+CACHE_KERNELS = True
 
 # --- section-map kernel ---------------------------------------------------------------
 SECTION_THETA = 0   # start on θ = π/2, stop at the first passage below θ = π/2 − pπ
@@ -72,7 +71,7 @@ CONTRACTION_SAFETY = 100.0
 
 
 @numba.njit(cache=CACHE_KERNELS, error_model="numpy")
-def section_passage_with(f_rhs, p, y0, comp, level, cap_comp, cap_level, t_max, method,
+def section_passage_with(model_code, p, y0, comp, level, cap_comp, cap_level, t_max, method,
                          h_init, rtol, atol, h_max, max_steps, y_out):
     """Integrate from y0 until y[comp] first falls below ``level`` (located exactly on the
     method's solution, as in :func:`integrators.integrate_observed`), or y[cap_comp] falls
@@ -90,7 +89,7 @@ def section_passage_with(f_rhs, p, y0, comp, level, cap_comp, cap_level, t_max, 
     counters = np.zeros(2, dtype=np.int64)
     for j in range(3):
         y[j] = y0[j]
-    f_rhs(y, p, f)
+    rhs_into(model_code, y, p, f)
     t = 0.0
     h = min(h_init, h_max)
     steps = 0
@@ -99,7 +98,7 @@ def section_passage_with(f_rhs, p, y0, comp, level, cap_comp, cap_level, t_max, 
             for j in range(3):
                 y_out[j] = y[j]
             return MAP_TIMEOUT, t
-        h_taken, h_next, st = _int.advance_with(method, f_rhs, p, y, f, h, h_max, rtol, atol,
+        h_taken, h_next, st = _int.advance(method, model_code, p, y, f, h, h_max, rtol, atol,
                                                 K, V, jac, lu, ynew, fnew, counters)
         if st != _int.STATUS_OK or not (np.isfinite(ynew[0]) and np.isfinite(ynew[1])
                                         and np.isfinite(ynew[2])):
@@ -108,7 +107,7 @@ def section_passage_with(f_rhs, p, y0, comp, level, cap_comp, cap_level, t_max, 
             return MAP_FAILED, t
         steps += 1
         if ynew[comp] < level:
-            tau = _int._locate_level_with(method, f_rhs, p, y, f, ynew, h_taken, comp, level,
+            tau = _int._locate_level(method, model_code, p, y, f, ynew, h_taken, comp, level,
                                           K, V, jac, lu, out, fout)
             for j in range(3):
                 y_out[j] = out[j]
@@ -126,7 +125,7 @@ def section_passage_with(f_rhs, p, y0, comp, level, cap_comp, cap_level, t_max, 
 
 
 @numba.njit(cache=CACHE_KERNELS, error_model="numpy")
-def cycle_function_with(f_rhs, deformable, p, section, start, alpha_guess, n_theta, n_phi,
+def cycle_function_with(model_code, deformable, p, section, start, alpha_guess, n_theta, n_phi,
                         t_max, method, h_init, rtol, atol, h_max, max_steps, alpha_tol,
                         max_alpha_iter, contraction, result):
     """Value of the cycle function at one start point of a section (see module doc).
@@ -134,7 +133,7 @@ def cycle_function_with(f_rhs, deformable, p, section, start, alpha_guess, n_the
     section SECTION_THETA: start (π/2, start, α13), G = φ_end − start + n_phi π after the
     first passage below θ = π/2 − n_theta π. SECTION_PHI: start (start, 0, α13),
     H = θ_end − start + n_theta π after the first passage below φ = −n_phi π.
-    f_rhs is the model's compiled right-hand side; for the deformable model (deformable
+    model_code is the model's compile-time tag (rhs.model_tag); for the deformable model (deformable
     True) α13 is iterated to its periodic value (|Δα13| < alpha_tol, at most max_alpha_iter maps, Aitken-accelerated).
 
     contraction : a known bound on |∂α13_end/∂α13_start| (from a neighbouring start), or
@@ -168,7 +167,7 @@ def cycle_function_with(f_rhs, deformable, p, section, start, alpha_guess, n_the
     t_pass = 0.0
     for it in range(max_alpha_iter if deformable else 1):
         y0[2] = alpha
-        status, t_pass = section_passage_with(f_rhs, p, y0, comp, level, cap_comp, cap_level,
+        status, t_pass = section_passage_with(model_code, p, y0, comp, level, cap_comp, cap_level,
                                               t_max, method, h_init, rtol, atol, h_max,
                                               max_steps, y1)
         if status != MAP_CROSSED or not deformable:
@@ -209,7 +208,7 @@ def cycle_function_with(f_rhs, deformable, p, section, start, alpha_guess, n_the
 
 
 @numba.njit(cache=CACHE_KERNELS, error_model="numpy")
-def cycle_function_grid_with(f_rhs, deformable, p, section, starts, alpha_guess, n_theta,
+def cycle_function_grid_with(model_code, deformable, p, section, starts, alpha_guess, n_theta,
                              n_phi, t_max, method, h_init, rtol, atol, h_max, max_steps,
                              alpha_tol, max_alpha_iter, results):
     """:func:`cycle_function` at every start of ``starts`` (n,), in order; the periodic
@@ -220,7 +219,7 @@ def cycle_function_grid_with(f_rhs, deformable, p, section, starts, alpha_guess,
     contraction = -1.0
     row = np.empty(5)
     for i in range(starts.shape[0]):
-        cycle_function_with(f_rhs, deformable, p, section, starts[i], guess, n_theta, n_phi,
+        cycle_function_with(model_code, deformable, p, section, starts[i], guess, n_theta, n_phi,
                             t_max, method, h_init, rtol, atol, h_max, max_steps, alpha_tol,
                             max_alpha_iter, contraction, row)
         for j in range(5):
@@ -237,7 +236,7 @@ def cycle_function_grid(model, p, section, starts, alpha_guess, n_theta, n_phi, 
     """:func:`cycle_function_grid_with` for the model code ``model`` (MODEL_FIXED or
     MODEL_DEFORMABLE). Plain Python, so that the compiled right-hand side is handed over
     from Python and every kernel stays cacheable."""
-    cycle_function_grid_with(_int.rhs_function(model), model == MODEL_DEFORMABLE, p, section,
+    cycle_function_grid_with(model_tag(model), model == MODEL_DEFORMABLE, p, section,
                              starts, alpha_guess, n_theta, n_phi, t_max, method, h_init, rtol,
                              atol, h_max, max_steps, alpha_tol, max_alpha_iter, results)
 
@@ -246,7 +245,7 @@ def cycle_function(model, p, section, start, alpha_guess, n_theta, n_phi, t_max,
                    h_init, rtol, atol, h_max, max_steps, alpha_tol, max_alpha_iter,
                    contraction, result):
     """:func:`cycle_function_with` for the model code ``model`` (plain Python dispatch)."""
-    cycle_function_with(_int.rhs_function(model), model == MODEL_DEFORMABLE, p, section,
+    cycle_function_with(model_tag(model), model == MODEL_DEFORMABLE, p, section,
                         start, alpha_guess, n_theta, n_phi, t_max, method, h_init, rtol, atol,
                         h_max, max_steps, alpha_tol, max_alpha_iter, contraction, result)
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from reduced_model import integrators as _int
 from reduced_model.models import DeformableModel, require_finite
-from reduced_model.rhs import MODEL_DEFORMABLE
+from reduced_model.rhs import MODEL_DEFORMABLE, model_tag
 
 #: explicit methods are stable for h·λ below about this (RK4 2.8, DOPRI5 3.3, DOP853 6)
 _STABILITY_LIMIT = {_int.METHOD_RK4: 2.7, _int.METHOD_DOPRI5: 3.2, _int.METHOD_DOP853: 5.5}
@@ -148,7 +148,7 @@ def run(model, accuracy: Accuracy = Accuracy(), initial=None) -> Run:
     events = np.zeros((int(accuracy.max_events), _int.N_EVENT_COLS))
     summary = np.zeros(_int.N_SUMMARY)
     y_final = np.zeros(3)
-    _int.integrate_observed(model.code, p, y0, float(accuracy.t_transient),
+    _int.integrate_observed(model_tag(model.code), p, y0, float(accuracy.t_transient),
                             float(accuracy.t_measure), method, float(accuracy.dt),
                             float(accuracy.rtol), float(accuracy.atol), float(accuracy.h_max),
                             int(accuracy.max_steps), int(accuracy.stop_sections),
@@ -167,7 +167,7 @@ def trajectory(model, t_end: float, n_samples: int = 2001, accuracy: Accuracy = 
     y0 = _initial_state(model, initial)
     t = np.linspace(0.0, t_end, int(n_samples))
     out = np.empty((t.size, 3))
-    status, _, _ = _int.integrate_samples(model.code, model.params(), y0, t, method,
+    status, _, _ = _int.integrate_samples(model_tag(model.code), model.params(), y0, t, method,
                                           float(accuracy.dt), float(accuracy.rtol),
                                           float(accuracy.atol), float(accuracy.h_max),
                                           int(accuracy.max_steps), out)

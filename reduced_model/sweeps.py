@@ -34,6 +34,7 @@ import numba
 import numpy as np
 
 from reduced_model import integrators as _int
+from reduced_model.rhs import model_tag
 from reduced_model.models import DeformableModel, FixedShapeModel, KSModel
 from reduced_model.observables import classify_run, near_rational
 from reduced_model.simulate import Accuracy, Run, _initial_state, choose_method
@@ -52,27 +53,21 @@ _SECTION_FIELDS = ("section_phi", "section_theta")
 _INT_FIELDS = ("theta_rotations", "phi_rotations", "n_steps")
 
 
-#: The kernels take the compiled right-hand side as an argument (the engine's ``*_with``
-#: style). numba keys its on-disk cache by the argument types, and the type of a function
-#: argument differs in every process, so such kernels are never loaded from the cache; with
-#: cache=True each process appends one more entry to the index, and saving an index holding
-#: entries of other processes can fail ("ReferenceError: underlying object has vanished").
-#: Caching is therefore off: each process compiles once (a few seconds).
-CACHE_KERNELS = False
+#: the sweep kernels take the integer model code, so numba can cache them
+CACHE_KERNELS = True
 
 # --- compiled kernel ------------------------------------------------------------------
 @numba.njit(parallel=True, cache=CACHE_KERNELS)
-def observe_points_with(f_rhs, params, y0, methods, t_transient, t_measure, h_init, rtol,
+def observe_points_with(model_code, params, y0, methods, t_transient, t_measure, h_init, rtol,
                         atol, h_max, max_steps, stop_sections, events, summaries, y_final):
     """:func:`integrators.integrate_observed_with` for n points in parallel.
 
-    f_rhs : the compiled right-hand side (``integrators.rhs_function(code)``, handed over
-    from Python so that the kernel is cacheable); params (n, n_params); y0 (n, 3);
+    model_code : the model's compile-time tag (:func:`reduced_model.rhs.model_tag`); params (n, n_params); y0 (n, 3);
     methods (n,) METHOD_* codes; events (n, cap, 5), summaries (n, N_SUMMARY), y_final
     (n, 3) outputs (each point writes only its own row).
     """
     for i in numba.prange(params.shape[0]):
-        _int.integrate_observed_with(f_rhs, params[i], y0[i], t_transient, t_measure,
+        _int.integrate_observed(model_code, params[i], y0[i], t_transient, t_measure,
                                      methods[i], h_init, rtol, atol, h_max, max_steps,
                                      stop_sections, events[i], summaries[i], y_final[i])
 
@@ -268,7 +263,7 @@ def _run_points(models, code, y0, accuracy: Accuracy):
     events = np.zeros((n, cap, _int.N_EVENT_COLS))
     summaries = np.zeros((n, _int.N_SUMMARY))
     y_final = np.zeros((n, 3))
-    observe_points_with(_int.rhs_function(code), params, np.ascontiguousarray(y0, dtype=float), methods,
+    observe_points_with(model_tag(code), params, np.ascontiguousarray(y0, dtype=float), methods,
                    float(accuracy.t_transient), float(accuracy.t_measure), float(accuracy.dt),
                    float(accuracy.rtol), float(accuracy.atol), float(accuracy.h_max),
                    int(accuracy.max_steps), int(accuracy.stop_sections), events, summaries,

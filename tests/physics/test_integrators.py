@@ -8,6 +8,7 @@ import pytest
 from reduced_model import integrators as I
 from reduced_model.keller_skalak import ks_closed_form
 from reduced_model.models import DeformableModel, FixedShapeModel
+from reduced_model.rhs import model_tag
 from reduced_model.observables import classify
 from reduced_model.simulate import Accuracy, run, trajectory
 
@@ -54,7 +55,7 @@ def test_fixed_step_convergence_order(model_name, method, order, steps):
     for h in steps:
         out = np.empty(3)
         n = int(round(t_end / h))
-        I.integrate_fixed_steps(I.METHOD_CODES[method], model.code, p, np.zeros(3), t_end / n, n, out)
+        I.integrate_fixed_steps(I.METHOD_CODES[method], model_tag(model.code), p, np.zeros(3), t_end / n, n, out)
         errors.append(np.max(np.abs(out - ref)))
     slope = observed_order(np.array(errors), np.array(steps))
     if method in ("rk4", "rosenbrock"):
