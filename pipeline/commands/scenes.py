@@ -1,0 +1,210 @@
+"""``rbcshear run``, ``rbcshear scenes`` and ``rbcshear cache``: scenes (docs/scenes.md).
+
+- ``rbcshear run SCENE.toml [--dry-run] [--force STAGE] [--json]``: validate the scene,
+  plan its stages and run those not cached. SCENE may also name a bundled scene
+  (``rbcshear run main``). ``--dry-run`` prints the plan (model, coefficients, stages
+  with cached and why) and does nothing else; ``--force STAGE`` recomputes that stage and
+  what depends on it (repeatable); ``--all`` runs every bundled scene (the calibration
+  only with ``--include-calibration``); ``--resolution full`` uses the larger grids.
+- ``rbcshear scenes [--json]``: the bundled scenes, one line each ({name, path, summary}).
+- ``rbcshear cache list [--json]`` / ``rbcshear cache clean [--stage NAME] [--json]``:
+  the content-keyed stage cache ($RBCSHEAR_CACHE or .rbcshear-cache/).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+
+def _log(text: str) -> None:
+    sys.stderr.write(text + "\n")
+    sys.stderr.flush()
+
+
+def _display_path(path) -> str:
+    rel = os.path.relpath(path)
+    return rel if not rel.startswith("..") else str(path)
+
+
+def run_scene(path, *, dry_run=False, force=(), resolution=None, progress=True,
+              cache=None, log=_log) -> dict:
+    """Load, plan and (unless dry_run) execute one scene; returns the result dict."""
+    from pipeline.cache import Cache
+    from pipeline.scenes import find_scene, load_scene, make_plan
+    from pipeline.stages import execute, preflight
+
+    scene = load_scene(find_scene(str(path)), resolution=resolution)
+    cache = cache or Cache()
+    plan = make_plan(scene, cache, force=force)
+    out = plan.as_dict()
+    out["path"] = _display_path(scene.path)
+    out["cache"] = str(cache.root)
+    if dry_run:
+        out["dry_run"] = True
+        return out
+    preflight(plan)  # what the plan needs from outside, before any work or output
+    if log:
+        log(f"scene {scene.name}: model {plan.model} ({scene.model.detail}); "
+            f"coefficients {plan.coefficients}")
+    run = execute(plan, cache, progress=progress, log=log)
+    out["dry_run"] = False
+    out["stages"] = run["stages"]
+    out["outputs"] = [_display_path(p) for p in run["outputs"]]
+    out["summary_numbers"] = run["summary"]
+    out["seconds"] = run["seconds"]
+    return out
+
+
+def print_run(result: dict) -> None:
+    from pipeline.cli import print_table
+    if "scenes" in result:
+        for item in result["scenes"]:
+            status = "ok" if item.get("ok") else f"FAILED: {item.get('error')}"
+            print(f"{item['scene']:<28s} {item.get('seconds', 0):8.1f} s  {status}")
+        print(f"{'total':<28s} {result['seconds']:8.1f} s")
+        return
+    head = "plan (dry run: nothing computed)" if result.get("dry_run") else "run"
+    print(f"{head} of scene {result['scene']} ({result['path']})")
+    print(f"  model         {result['model']}: {result['model_detail']} [{result['model_why']}]")
+    print(f"  coefficients  {result['coefficients']}"
+          + (f" ({result['coefficients_source']})" if result.get("coefficients_source") else ""))
+    print(f"  accuracy      {result['accuracy']}")
+    print(f"  units         {result['units']['input']}")
+    for k, v in result["units"].items():
+        if k not in ("input", "time", "frequencies"):
+            print(f"                {k}: {v}")
+    print("  stages:")
+    for s in result["stages"]:
+        if result.get("dry_run"):
+            mark = "cached " if s["cached"] else "to run "
+            print(f"    [{mark}] {s['name']:<16s} {s['why']}")
+        else:
+            print(f"    {s['name']:<16s} {s['seconds']:8.2f} s  {s['status']}")
+    if not result.get("dry_run"):
+        print(f"  outputs in {result['output_folder']}:")
+        for f in result["outputs"]:
+            print(f"    {f}")
+        print("  key numbers:")
+        print_table(result["summary_numbers"], indent="    ")
+        print(f"  total {result['seconds']:.2f} s")
+
+
+def run_handler(args) -> dict | None:
+    from pipeline.scenes import bundled_scenes, load_scene
+
+    force = tuple(args.force or ())
+    if args.all:
+        if args.scene is not None:
+            raise ValueError("--all runs every bundled scene: give no SCENE")
+        if args.dry_run and force:
+            raise ValueError("--force applies to one scene, not --all")
+        t0 = time.perf_counter()
+        items = []
+        for path in bundled_scenes():
+            scene = load_scene(path, resolution=args.resolution)
+            if scene.compute == "calibration" and not args.include_calibration:
+                continue
+            t1 = time.perf_counter()
+            try:
+                res = run_scene(path, dry_run=args.dry_run, resolution=args.resolution,
+                                progress=not args.no_progress)
+                items.append({"scene": scene.name, "ok": True, "seconds": round(time.perf_counter() - t1, 2),
+                              "model": res["model"], "stages": res["stages"],
+                              "outputs": res.get("outputs", [])})
+            except (ValueError, OSError) as exc:
+                items.append({"scene": scene.name, "ok": False, "seconds": round(time.perf_counter() - t1, 2),
+                              "error": str(exc).splitlines()[0]})
+                _log(f"scene {scene.name}: error: {items[-1]['error']}")
+        result = {"scenes": items, "seconds": round(time.perf_counter() - t0, 2)}
+        failed = [i["scene"] for i in items if not i["ok"]]
+        if args.json:
+            from pipeline.cli import print_json
+            print_json(result)
+        else:
+            print_run(result)
+        if failed:
+            raise ValueError(f"{len(failed)} of {len(items)} scenes failed: {', '.join(failed)}")
+        return None
+    if args.scene is None:
+        raise ValueError("give a SCENE (a .toml file or a bundled scene's name) or --all")
+    if args.include_calibration:
+        raise ValueError("--include-calibration goes with --all")
+    return run_scene(args.scene, dry_run=args.dry_run, force=force, resolution=args.resolution,
+                     progress=not args.no_progress, log=None if args.json else _log)
+
+
+def scenes_handler(args):
+    from pipeline.scenes import bundled_scenes, load_scene
+    out = []
+    for path in bundled_scenes():
+        scene = load_scene(path)
+        out.append({"name": scene.name, "path": _display_path(path), "summary": scene.summary})
+    return out
+
+
+def print_scenes(result) -> None:
+    for s in result:
+        print(f"{s['name']:<24s} {s['summary']}")
+
+
+def cache_list_handler(args) -> dict:
+    from pipeline.cache import Cache
+    cache = Cache()
+    entries = cache.entries()
+    return {"root": str(cache.root), "entries": entries,
+            "total_bytes": sum(e["size"] for e in entries)}
+
+
+def print_cache_list(result) -> None:
+    from pipeline.cache import human_size
+    print(f"cache {result['root']}: {len(result['entries'])} entries, {human_size(result['total_bytes'])}")
+    for e in result["entries"]:
+        flag = "" if e["valid"] else f"  INVALID: {e['problem']}"
+        print(f"  {e['created']:<26s} {e['key'][:12]}  {human_size(e['size']):>9s}  "
+              f"{e['stage']:<24s} {e['scene']}{flag}")
+
+
+def cache_clean_handler(args) -> dict:
+    from pipeline.cache import Cache
+    return Cache().clean(stage=args.stage)
+
+
+def print_cache_clean(result) -> None:
+    from pipeline.cache import human_size
+    print(f"removed {result['removed']} entries ({human_size(result['bytes'])}) from {result['root']}")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("run", help="run a scene: compute only what it needs, reuse the cache",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scene", nargs="?", metavar="SCENE.toml",
+                   help="a scene file, or the name of a bundled scene (see `rbcshear scenes`)")
+    p.add_argument("--dry-run", action="store_true", help="print the plan and do nothing else")
+    p.add_argument("--force", action="append", metavar="STAGE",
+                   help="recompute STAGE and what depends on it (repeatable)")
+    p.add_argument("--all", action="store_true",
+                   help="run every bundled scene (except the calibration)")
+    p.add_argument("--include-calibration", action="store_true",
+                   help="with --all: also the calibration scene (mesh work)")
+    p.add_argument("--resolution", choices=["default", "full"], default=None,
+                   help="override sweep.resolution (full: the larger grids)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(handler=run_handler, printer=print_run)
+
+    p = sub.add_parser("scenes", help="list the bundled scenes")
+    p.add_argument("--json", action="store_true", help="print a JSON list of {name, path, summary}")
+    p.set_defaults(handler=scenes_handler, printer=print_scenes)
+
+    p = sub.add_parser("cache", help="the stage cache: list or clean")
+    csub = p.add_subparsers(dest="cache_command", metavar="ACTION", parser_class=type(p))
+    csub.required = True
+    q = csub.add_parser("list", help="entries with their stage, scene, size and date")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(handler=cache_list_handler, printer=print_cache_list)
+    q = csub.add_parser("clean", help="remove cache entries (all, or of one stage)")
+    q.add_argument("--stage", default=None, help="remove only the entries of this stage")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(handler=cache_clean_handler, printer=print_cache_clean)

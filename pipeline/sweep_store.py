@@ -1,0 +1,228 @@
+"""Resumable HDF5 sweep files (architecture "Files": an interrupted sweep resumes and a
+crash loses nothing already finished).
+
+A sweep file belongs to one sweep, named by the sweep's cache key (its parameters, the
+grid, the accuracy, the continuation and the code hash; see :mod:`pipeline.cache`). It
+holds, flat over the grid (C order):
+
+    attrs      schema "rbcshear.sweep", schema_version, key, shape (JSON), created_utc
+    done       uint8 (n,): 1 where the point is finished and stored
+    coords/<axis>   the grid values of each axis
+    <field>    every array of :class:`reduced_model.sweeps.SweepResult` (regime, ratio_p,
+               ratio_q, f_theta, ..., y_final (n, 3), status, shear_rate) and
+               swinging/<key>, preallocated with the "not computed" fill values
+
+The file is created complete (every dataset preallocated, contiguous) by an atomic
+rename, and each finished chunk is written in place: the values first, flushed, then
+their ``done`` flags. A kill while a chunk is written leaves those points not done (they
+are recomputed); a file that cannot be read at all is started again (and says so).
+
+:func:`run_sweep` computes only the points not yet done: independent points through
+:func:`reduced_model.sweeps.iter_sweep`, continuation sweeps through
+:func:`reduced_model.sweeps.iter_continuation`, each row restarting at its first missing
+step from the stored final state of the step before it (angles reduced mod π, exactly as
+the continuation does), so a resumed sweep ends with the same numbers as an
+uninterrupted one (tested).
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import json
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from pipeline.outputs import atomic_path
+
+SCHEMA = "rbcshear.sweep"
+SCHEMA_VERSION = 1
+
+
+def _empty(n: int):
+    from reduced_model.sweeps import SweepResult
+    return SweepResult.empty((n,))
+
+
+def _fields(result) -> list[tuple[str, np.ndarray]]:
+    """(name, array) of every array of a SweepResult ('swinging/<key>' for swinging)."""
+    return list(result._arrays())  # the SweepResult's own list of its arrays
+
+
+class SweepStore:
+    """One sweep's HDF5 file (see the module docstring)."""
+
+    def __init__(self, path, key: str, shape, coords: dict):
+        self.path = Path(path)
+        self.key = str(key)
+        self.shape = tuple(int(s) for s in shape)
+        self.n = int(np.prod(self.shape))
+        self.coords = {k: np.asarray(v, dtype=float) for k, v in coords.items()}
+        self.state = ""
+
+    # -- creation / opening
+    def open(self) -> str:
+        """Open the file for this key, or create it; returns "new", "resumed" or
+        "restarted (<why>)" (a file of another sweep or an unreadable one)."""
+        why = None
+        if self.path.exists():
+            try:
+                import h5py
+                with h5py.File(self.path, "r") as fh:
+                    if fh.attrs.get("schema") != SCHEMA or int(fh.attrs.get("schema_version", -1)) != SCHEMA_VERSION:
+                        why = "not a sweep file of this version"
+                    elif fh.attrs.get("key") != self.key:
+                        why = "it belongs to another sweep"
+                    elif tuple(json.loads(fh.attrs["shape"])) != self.shape:
+                        why = "its grid shape differs"
+                    else:
+                        fh["done"][()]  # readable
+                if why is None:
+                    self.state = "resumed"
+                    return self.state
+            except (OSError, KeyError, ValueError) as exc:
+                why = f"unreadable ({type(exc).__name__})"
+        self._create()
+        self.state = "new" if why is None else f"restarted ({why})"
+        return self.state
+
+    def _create(self) -> None:
+        import h5py
+        with atomic_path(self.path) as tmp:
+            with h5py.File(tmp, "w") as fh:
+                fh.attrs["schema"] = SCHEMA
+                fh.attrs["schema_version"] = SCHEMA_VERSION
+                fh.attrs["key"] = self.key
+                fh.attrs["shape"] = json.dumps(list(self.shape))
+                fh.attrs["created_utc"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+                fh.create_dataset("done", data=np.zeros(self.n, dtype=np.uint8))
+                cg = fh.create_group("coords")
+                for k, v in self.coords.items():
+                    cg.create_dataset(k, data=v)
+                for name, arr in _fields(_empty(self.n)):
+                    fh.create_dataset(name, data=arr)
+
+    # -- reading
+    def done_mask(self) -> np.ndarray:
+        import h5py
+        with h5py.File(self.path, "r") as fh:
+            return fh["done"][()].astype(bool)
+
+    def read(self, names=None) -> dict:
+        import h5py
+        with h5py.File(self.path, "r") as fh:
+            names = names or [n for n, _ in _fields(_empty(1))]
+            return {n: fh[n][()] for n in names}
+
+    def result(self):
+        """The stored points as a SweepResult of the grid's shape (not-done points keep
+        the fill values: regime −1, NaN)."""
+        flat = _empty(self.n)
+        data = self.read()
+        for name, _ in _fields(flat):
+            if name.startswith("swinging/"):
+                flat.swinging[name.split("/", 1)[1]] = data[name]
+            else:
+                setattr(flat, name, data[name])
+        out = flat.reshaped(self.shape)
+        out.coords = dict(self.coords)
+        return out
+
+    # -- writing
+    def write_chunk(self, grid_indices, part) -> None:
+        """Store the flat SweepResult ``part`` at ``grid_indices`` (flat grid indices):
+        values first (flushed), then their done flags."""
+        import h5py
+        idx = np.asarray(grid_indices, dtype=np.int64).ravel()
+        order = np.argsort(idx, kind="stable")
+        sidx = idx[order]
+        with h5py.File(self.path, "r+") as fh:
+            for name, arr in _fields(part):
+                src = arr.reshape(idx.size, 3) if name == "y_final" else arr.reshape(idx.size)
+                fh[name][sidx] = src[order]
+            fh.flush()
+            fh["done"][sidx] = 1
+            fh.flush()
+
+
+def continuation_rows(shape, axis: int, direction: str) -> np.ndarray:
+    """Flat grid indices arranged (rows, steps): each row one combination of the other
+    axes, its steps along ``axis`` in increasing order ('up') or decreasing ('down') —
+    the arrangement of :func:`reduced_model.sweeps.grid_sweep`."""
+    grid = np.arange(int(np.prod(shape))).reshape(shape)
+    rows = np.moveaxis(grid, axis, -1).reshape(-1, shape[axis])
+    return rows[:, ::-1] if direction == "down" else rows
+
+
+def run_sweep(store: SweepStore, models: list, accuracy, initial=None, *,
+              continuation_axis: int | None = None, direction: str = "up",
+              workers: int | None = None, chunk_size: int | None = None, extensions: int = 3,
+              progress=None, on_chunk: Callable | None = None) -> tuple:
+    """Compute the points of ``store`` not yet done and return (SweepResult, info).
+
+    models : the model of every grid point, flat in C order over ``store.shape``;
+    initial : (θ, φ[, α13]) for every point (or the first point of each continued row),
+    None for zeros; continuation_axis / direction : as in ``grid_sweep``;
+    progress : an object with ``update(n)`` (e.g. tqdm); on_chunk(grid_indices) is called
+    after each chunk is stored. info: {points, already_done, computed, file_state}.
+    """
+    from reduced_model import integrators as _int
+    from reduced_model.simulate import _initial_state
+    from reduced_model.sweeps import _wrap_angles, iter_continuation, iter_sweep
+
+    file_state = store.state or store.open()
+    done = store.done_mask()
+    already = int(done.sum())
+    computed = 0
+
+    def stored(indices, part):
+        nonlocal computed
+        store.write_chunk(indices, part)
+        computed += len(indices)
+        if progress is not None:
+            progress.update(len(indices))
+        if on_chunk is not None:
+            on_chunk(np.asarray(indices))
+
+    if continuation_axis is None:
+        missing = np.flatnonzero(~done)
+        if missing.size:
+            for chunk in iter_sweep([models[i] for i in missing], accuracy, initial,
+                                    workers=workers, chunk_size=chunk_size,
+                                    extensions=extensions):
+                stored(missing[chunk.indices], chunk.result)
+    else:
+        rows = continuation_rows(store.shape, continuation_axis, direction)
+        n_steps = rows.shape[1]
+        first_missing = np.array([int(np.argmax(~done[r])) if (~done[r]).any() else n_steps
+                                  for r in rows])
+        saved = store.read(["status", "y_final"]) if already else None
+
+        def entering_state(r: int, m: int) -> np.ndarray:
+            # the state continuation hands step m of row r: the wrapped final state of the
+            # last successful step before m, else the initial state
+            for j in range(m - 1, -1, -1):
+                g = rows[r, j]
+                if saved["status"][g] == _int.STATUS_OK:
+                    return _wrap_angles(saved["y_final"][g])
+            return _initial_state(models[rows[r, 0]], initial)
+
+        for m in sorted(set(first_missing.tolist()) - {n_steps}):
+            group = np.flatnonzero(first_missing == m)
+            start = None if (m == 0 and initial is None) else np.stack(
+                [entering_state(int(r), m) for r in group])
+            model_rows = [[models[g] for g in rows[r, m:]] for r in group]
+            width = n_steps - m
+            for chunk in iter_continuation(model_rows, accuracy, start, workers=workers,
+                                           chunk_size=chunk_size, extensions=extensions):
+                rl, k = np.divmod(chunk.indices, width)
+                stored(rows[group[rl], m + k], chunk.result)
+    result = store.result()
+    if continuation_axis is not None:
+        result.continuation = f"{list(store.coords)[continuation_axis]} {direction}"
+    info = {"points": store.n, "already_done": already, "computed": computed,
+            "file_state": file_state}
+    return result, info
+
+
+__all__ = ["SweepStore", "run_sweep", "continuation_rows", "SCHEMA", "SCHEMA_VERSION"]
