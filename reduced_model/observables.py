@@ -134,15 +134,23 @@ class Classification:
         return d
 
 
+def wrap_half_turn(angle: float) -> float:
+    """An angle reduced into [−π/2, π/2) (θ and φ are defined modulo π)."""
+    return (angle + 0.5 * math.pi) % math.pi - 0.5 * math.pi
+
+
 def swinging_statistics(run_: Run, f_phi: float) -> dict:
-    """Means and peak-to-peak amplitudes of θ, φ, α13 over the measurement; in TT the
+    """Means (θ, φ reduced into [−π/2, π/2)) and peak-to-peak amplitudes of θ, φ, α13 over
+    the measurement; in TT the
     period T_tt = 1/f_phi (φ advances by π per swing) and the lags
     t_Δ^max = t(α13 max) − t(θ max), t_Δ^min likewise, as fractions of T_tt."""
     s = run_.summary
+    # Means of a bounded angle are reported in [−π/2, π/2): the equations are π-periodic,
+    # and a cell that tumbled during the transient swings about θ_tt − nπ.
     stats = {
-        "theta_mean": float(s[_int.S_MEAN_THETA]),
+        "theta_mean": wrap_half_turn(float(s[_int.S_MEAN_THETA])),
         "theta_amplitude": float(s[_int.S_MAX_THETA] - s[_int.S_MIN_THETA]),
-        "phi_mean": float(s[_int.S_MEAN_PHI]),
+        "phi_mean": wrap_half_turn(float(s[_int.S_MEAN_PHI])),
         "phi_amplitude": float(s[_int.S_MAX_PHI] - s[_int.S_MIN_PHI]),
         "alpha13_mean": float(s[_int.S_MEAN_ALPHA]),
         "alpha13_amplitude": float(s[_int.S_MAX_ALPHA] - s[_int.S_MIN_ALPHA]),
