@@ -326,7 +326,7 @@ def _run_trajectory(ctx: Context, stage):
 def sweep_tree(result, axes: list, pparams: list) -> dict:
     """A SweepResult as a result tree, with the grid and the physical frequencies."""
     d = {}
-    for name, arr in result._arrays():
+    for name, arr in result.arrays():
         if name.startswith("swinging/"):
             d.setdefault("swinging", {})[name.split("/", 1)[1]] = np.asarray(arr)
         else:

@@ -46,7 +46,7 @@ def _empty(n: int):
 
 def _fields(result) -> list[tuple[str, np.ndarray]]:
     """(name, array) of every array of a SweepResult ('swinging/<key>' for swinging)."""
-    return list(result._arrays())  # the SweepResult's own list of its arrays
+    return list(result.arrays())  # the SweepResult's own list of its arrays
 
 
 class SweepStore:
@@ -167,8 +167,8 @@ def run_sweep(store: SweepStore, models: list, accuracy, initial=None, *,
     after each chunk is stored. info: {points, already_done, computed, file_state}.
     """
     from reduced_model import integrators as _int
-    from reduced_model.simulate import _initial_state
-    from reduced_model.sweeps import _wrap_angles, iter_continuation, iter_sweep
+    from reduced_model.simulate import initial_state
+    from reduced_model.sweeps import iter_continuation, iter_sweep, wrap_angles
 
     file_state = store.state or store.open()
     done = store.done_mask()
@@ -204,8 +204,8 @@ def run_sweep(store: SweepStore, models: list, accuracy, initial=None, *,
             for j in range(m - 1, -1, -1):
                 g = rows[r, j]
                 if saved["status"][g] == _int.STATUS_OK:
-                    return _wrap_angles(saved["y_final"][g])
-            return _initial_state(models[rows[r, 0]], initial)
+                    return wrap_angles(saved["y_final"][g])
+            return initial_state(models[rows[r, 0]], initial)
 
         for m in sorted(set(first_missing.tolist()) - {n_steps}):
             group = np.flatnonzero(first_missing == m)

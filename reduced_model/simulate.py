@@ -123,7 +123,7 @@ class Run:
         return {v: k for k, v in _int.METHOD_CODES.items()}[self.method]
 
 
-def _initial_state(model, initial) -> np.ndarray:
+def initial_state(model, initial) -> np.ndarray:
     y0 = np.zeros(3)
     if initial is not None:
         vals = list(initial)
@@ -143,7 +143,7 @@ def _initial_state(model, initial) -> np.ndarray:
 def run(model, accuracy: Accuracy = Accuracy(), initial=None) -> Run:
     """Integrate ``model`` from ``initial`` (θ, φ[, α13]; default zeros) and observe."""
     method, rate = choose_method(model, accuracy)
-    y0 = _initial_state(model, initial)
+    y0 = initial_state(model, initial)
     p = model.params()
     events = np.zeros((int(accuracy.max_events), _int.N_EVENT_COLS))
     summary = np.zeros(_int.N_SUMMARY)
@@ -164,7 +164,7 @@ def trajectory(model, t_end: float, n_samples: int = 2001, accuracy: Accuracy = 
     if int(n_samples) < 2:
         raise ValueError(f"n_samples must be >= 2; got {n_samples}")
     method, _ = choose_method(model, accuracy)
-    y0 = _initial_state(model, initial)
+    y0 = initial_state(model, initial)
     t = np.linspace(0.0, t_end, int(n_samples))
     out = np.empty((t.size, 3))
     status, _, _ = _int.integrate_samples(model_tag(model.code), model.params(), y0, t, method,

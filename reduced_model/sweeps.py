@@ -37,7 +37,7 @@ from reduced_model import integrators as _int
 from reduced_model.rhs import model_tag
 from reduced_model.models import DeformableModel, FixedShapeModel, KSModel
 from reduced_model.observables import classify_run, near_rational
-from reduced_model.simulate import Accuracy, Run, _initial_state, choose_method
+from reduced_model.simulate import Accuracy, Run, initial_state, choose_method
 
 #: integer codes of the regimes in a SweepResult (−1: the integration failed)
 REGIME_CODES = {"TT": 0, "TB": 1, "locked": 2, "intermittent": 3}
@@ -80,7 +80,6 @@ def wrap_angles(y: np.ndarray) -> np.ndarray:
     return out
 
 
-_wrap_angles = wrap_angles
 
 
 # --- results --------------------------------------------------------------------------
@@ -134,7 +133,7 @@ class SweepResult:
                    y_final=np.full(shape + (3,), np.nan),
                    status=np.full(shape, -1, dtype=np.int8), shear_rate=nan())
 
-    def _arrays(self):
+    def arrays(self):
         for name in ("regime", "ratio_p", "ratio_q", *_FLOAT_FIELDS, *_SECTION_FIELDS,
                      *_INT_FIELDS, "y_final", "status", "shear_rate"):
             yield name, getattr(self, name)
@@ -143,7 +142,7 @@ class SweepResult:
 
     def set_flat(self, flat_indices: np.ndarray, part: "SweepResult") -> None:
         """Copy a flat chunk (from :func:`iter_sweep`) into this result."""
-        for name, arr in self._arrays():
+        for name, arr in self.arrays():
             src = part.swinging[name.split("/", 1)[1]] if name.startswith("swinging/") else getattr(part, name)
             if name == "y_final":
                 arr.reshape(-1, 3)[flat_indices] = src.reshape(-1, 3)
@@ -173,7 +172,7 @@ class SweepResult:
         return self.f_phi * self.shear_rate
 
     def as_dict(self) -> dict:
-        d = {name.replace("swinging/", "swinging_"): arr for name, arr in self._arrays()}
+        d = {name.replace("swinging/", "swinging_"): arr for name, arr in self.arrays()}
         d["regime_names"] = self.regime_names
         d["shape"] = list(self.shape)
         d["coords"] = {k: np.asarray(v) for k, v in self.coords.items()}
@@ -185,7 +184,7 @@ class SweepResult:
         """Bitwise equality of every array (NaN equal to NaN)."""
         if self.shape != other.shape:
             return False
-        for (name, a), (_, b) in zip(self._arrays(), other._arrays()):
+        for (name, a), (_, b) in zip(self.arrays(), other.arrays()):
             if not np.array_equal(a, b, equal_nan=np.issubdtype(a.dtype, np.floating)):
                 return False
         return True
@@ -352,12 +351,12 @@ def iter_sweep(models: Sequence, accuracy: Accuracy = Accuracy(), initial=None, 
 def _initial_states(models, initial) -> np.ndarray:
     n = len(models)
     if initial is None or np.ndim(initial) == 1:
-        y = _initial_state(models[0], initial)
+        y = initial_state(models[0], initial)
         return np.tile(y, (n, 1))
     arr = np.asarray(initial, dtype=float)
     if arr.ndim != 2 or arr.shape[0] != n or arr.shape[1] not in (2, 3):
         raise ValueError(f"initial must be THETA PHI [ALPHA13] or an array ({n}, 2|3); got shape {arr.shape}")
-    return np.stack([_initial_state(m, row) for m, row in zip(models, arr)])
+    return np.stack([initial_state(m, row) for m, row in zip(models, arr)])
 
 
 def sweep(models: Sequence, accuracy: Accuracy = Accuracy(), initial=None, *,
@@ -402,7 +401,7 @@ def iter_continuation(model_rows: Sequence[Sequence], accuracy: Accuracy = Accur
                 y0 = state[start:stop]
                 part, runs = _classify_points(models, code, y0, accuracy, extensions)
                 for j, r in enumerate(runs):
-                    state[start + j] = _wrap_angles(r.y_final) if r.ok else y0[j]
+                    state[start + j] = wrap_angles(r.y_final) if r.ok else y0[j]
                 done += stop - start
                 yield SweepChunk(np.arange(start, stop) * n_steps + k, part, done, total)
 
