@@ -150,7 +150,7 @@ def _rk4_stages(model, p, y, f, h, K, ytmp, ynew):
     return 3
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _erk_stages(model, p, y, f, h, tab, K, ytmp, ynew):
     """Stages of explicit tableau ``tab`` from (y, f = rhs(y)); writes y_{n+1} into ynew."""
     s = TAB_STAGES[tab]
@@ -171,14 +171,14 @@ def _erk_stages(model, p, y, f, h, tab, K, ytmp, ynew):
     return s - 1  # right-hand-side evaluations made (K[0] was given)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _error_scale(i, y, ynew, rtol, atol):
     if i < 2:  # lifted angles: absolute control at the scale of π
         return atol + rtol * np.pi
     return atol + rtol * max(abs(y[i]), abs(ynew[i]))
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _erk_error_norm(tab, y, ynew, h, K, rtol, atol):
     """Scaled error norm of an embedded step (Hairer's norms; K[s] = rhs(y_new))."""
     s = TAB_STAGES[tab]

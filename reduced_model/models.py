@@ -184,7 +184,11 @@ class DeformableModel:
         p[_rhs.PD_ALPHA_MAX] = self.coefficients.alpha13_max
         p[_rhs.PD_KIND] = potential_code(self.potential)
         p[_rhs.PD_SHAPE_TERM] = 1.0 if (self.fa_shape_term and p[_rhs.PD_KIND] == POTENTIAL_FA) else 0.0
-        p[_rhs.PD_COEF:] = self.coefficients.dense().ravel()
+        dense = self.coefficients.dense()
+        p[_rhs.PD_COEF:] = dense.ravel()
+        for row in range(dense.shape[0]):
+            nonzero = np.flatnonzero(dense[row])
+            p[_rhs.PD_DEGREE + row] = nonzero[-1] if nonzero.size else 0
         return p
 
     def with_shear_rate(self, shear_rate: float) -> "DeformableModel":

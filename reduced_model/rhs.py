@@ -47,7 +47,8 @@ N_FIXED_PARAMS = 6
 # --- deformable parameter layout ---------------------------------------------
 (PD_SHEAR, PD_ETA_IN, PD_ETA_MB, PD_VSTAR, PD_ALPHA_MAX, PD_KIND,
  PD_SHAPE_TERM) = range(7)
-PD_COEF = 7  # start of the dense (5, MAX_DEGREE+1) coefficient block, row-major
+PD_DEGREE = 7  # 5 entries: the highest power present in each row (Horner starts there)
+PD_COEF = 12  # start of the dense (5, MAX_DEGREE+1) coefficient block, row-major
 N_COEF_ROW = MAX_DEGREE + 1
 N_DEFORMABLE_PARAMS = PD_COEF + 5 * N_COEF_ROW
 ROW_F1, ROW_F2, ROW_ALPHA12, ROW_SHAPE_F2, ROW_SHAPE_F3 = range(5)
@@ -81,9 +82,10 @@ def poly_row(p, row, a):
     """(value, slope) at a of coefficient row ``row`` of the dense block (Horner), read
     in place (no array view: this is on the hot path)."""
     start = PD_COEF + row * N_COEF_ROW
-    value = p[start + N_COEF_ROW - 1]
+    top = int(p[PD_DEGREE + row])
+    value = p[start + top]
     slope = 0.0
-    for k in range(N_COEF_ROW - 2, -1, -1):
+    for k in range(top - 1, -1, -1):
         slope = slope * a + value
         value = value * a + p[start + k]
     return value, slope
