@@ -18,6 +18,8 @@ Public API (submodules are imported on first use):
                measure_state, shape_measures, StretchCurve
 - validation:  mills_datasets, run_mills_validation, compare_with_mills,
                plot_mills_comparison
+- quarter_turn: quarter_turn_start, quarter_turn_setup, phi0_setup,
+               quarter_turn_zero_force, equilibrium_checks, tracer_patches (spec 2.4)
 """
 import importlib
 
@@ -33,6 +35,8 @@ _EXPORTS = {
                 "measure_state", "shape_measures", "StretchCurve"),
     "validation": ("mills_datasets", "run_mills_validation", "compare_with_mills",
                    "plot_mills_comparison"),
+    "quarter_turn": ("quarter_turn_start", "quarter_turn_setup", "phi0_setup",
+                     "quarter_turn_zero_force", "equilibrium_checks", "tracer_patches"),
 }
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
 __all__ = sorted(_WHERE)

@@ -1,0 +1,357 @@
+"""``rbcshear calibrate`` and ``rbcshear compare``: the calibration loop (spec 2.4–2.5, 1.3; issue 4).
+
+    rbcshear calibrate [--vertices N] [--out FILE.h5] [--shear-modulus MU]
+                       [--bending-rigidity KAPPA] [--area S] [--volume V] [--seed K]
+                       [--no-local-area] [--powers NAME=P,P,...] [--json]
+        → regenerates F1, F2, α12, f2, f3 from the membrane mesh and writes the potentials
+          file. JSON keys (interface): ``quarter_turn_zero_force`` {``alpha13``,
+          ``energy_J``, ...}, ``fits`` {``F1``, ``F2``, ``alpha12``, ``f2``, ``f3``}, each
+          {``coefficients`` (lowest power first, keys "a^k"), ``powers``,
+          ``alpha13_range``, ``rms_residual``, ...}, ``file``; also ``vs_fixed_fits``,
+          ``reach``, ``integral_check``, ``timings_s``.
+
+    rbcshear compare [--potentials FILE.h5] [--eta-in X] [--potential F0|Fa]
+                     [--shear-rates G1,G2,...] [--tol T] [--out DIR] [--no-figures] [--json]
+        → the deformable model with the calibrated and the fixed-fit coefficients side by
+          side: coefficients, γ̇*_tb, γ̇*_tt, TT frequency and swinging amplitudes at a few
+          shear rates; figures F1, F2, α12, f2, f3 against α13 (mesh data, calibrated fit,
+          fixed fit) as PNG + PDF in DIR. JSON keys (interface): ``calibrated`` and
+          ``fixed_fits``, each {``shear_rate_tb``, ``shear_rate_tt``, ...}.
+
+Material parameters default to spec 0 (μ = 6 pN/μm, κ = 0.2 pN·μm, S = 135 μm², V = 94 μm³);
+the default potentials file is the one shipped in ``data/``. Bad input: one line naming the
+argument, exit status 2.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+from pathlib import Path
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+FUNCTIONS = ("F1", "F2", "alpha12", "f2", "f3")
+LABELS = {"F1": r"$F_1^*$ ($\mu R_0^2$)", "F2": r"$F_2^*$ ($\mu R_0^2$)", "alpha12": r"$\alpha_{12}$",
+          "f2": r"$f_2$", "f3": r"$f_3$"}
+
+
+def shipped_potentials() -> Path:
+    """The calibration file shipped with the package (``data/calibration_N578.h5``)."""
+    return Path(__file__).resolve().parents[2] / "data" / "calibration_N578.h5"
+
+
+def _finite(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def register(subparsers) -> None:
+    c = subparsers.add_parser(
+        "calibrate", help="regenerate the free-energy potentials from the membrane mesh",
+        description="Quarter-turn state, F(alpha13, 0) and F(alpha13, pi/2) from the mesh, fits of F1, F2, "
+                    "alpha12, f2, f3, and the potentials file (spec 2.4-2.5).")
+    c.add_argument("--vertices", type=int, default=578, metavar="N",
+                   help="mesh vertices (default 578; 100..200000)")
+    c.add_argument("--out", metavar="FILE.h5", default=None,
+                   help="potentials file to write (default rbcshear-out/calibration_N<N>.h5)")
+    c.add_argument("--shear-modulus", type=_finite, default=6.0, metavar="MU",
+                   help="shear modulus mu in pN/um (default 6 = 6e-6 N/m)")
+    c.add_argument("--bending-rigidity", type=_finite, default=0.2, metavar="KAPPA",
+                   help="bending rigidity kappa in pN*um (default 0.2 = 2e-19 J)")
+    c.add_argument("--area", type=_finite, default=135.0, metavar="S", help="membrane area in um^2 (default 135)")
+    c.add_argument("--volume", type=_finite, default=94.0, metavar="V", help="cell volume in um^3 (default 94)")
+    c.add_argument("--seed", type=int, default=0, help="mesh seed (default 0: plain Fibonacci spiral)")
+    c.add_argument("--no-local-area", action="store_true", help="switch the local-area term off")
+    c.add_argument("--powers", action="append", default=[], metavar="NAME=P,P,...",
+                   help="fit powers of one function (F1, F2, alpha12, f2, f3), e.g. F2=0,1,2; repeatable "
+                        "(default: the fixed fits' powers)")
+    c.add_argument("--json", action="store_true", help="print one JSON object")
+    c.set_defaults(handler=run_calibrate, printer=print_calibrate)
+
+    p = subparsers.add_parser(
+        "compare", help="dynamics with calibrated potentials against the fixed fits",
+        description="Run the deformable model (spec 1.3) with the calibrated and the fixed-fit coefficients "
+                    "and print gamma*_tb, gamma*_tt, TT frequency and swinging side by side; write figures.")
+    p.add_argument("--potentials", metavar="FILE.h5", default=None,
+                   help="potentials file (default: the shipped data/calibration_N578.h5)")
+    p.add_argument("--eta-in", type=_finite, default=0.5, metavar="X", help="eta_in* (default 0.5; eta_mb* = 3.1 eta_in*)")
+    p.add_argument("--potential", choices=("F0", "Fa"), default="F0", help="barrier form (default F0)")
+    p.add_argument("--shear-rates", default="0.05,0.1,0.3,1", metavar="G1,G2,...",
+                   help="gamma* values for the frequency/swinging table (default 0.05,0.1,0.3,1)")
+    p.add_argument("--tol", type=_finite, default=1e-4, metavar="T",
+                   help="absolute tolerance of gamma*_tb, gamma*_tt (default 1e-4)")
+    p.add_argument("--out", metavar="DIR", default="rbcshear-out",
+                   help="folder for the figures (default rbcshear-out)")
+    p.add_argument("--no-figures", action="store_true", help="do not write figures")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(handler=run_compare, printer=print_compare)
+
+
+# ------------------------------------------------------------------ calibrate
+def _parse_powers(items):
+    out = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or name not in FUNCTIONS:
+            raise ValueError(f"--powers {item!r}: expected NAME=P,P,... with NAME one of {', '.join(FUNCTIONS)}")
+        try:
+            out[name] = tuple(int(t) for t in text.split(","))
+        except ValueError:
+            raise ValueError(f"--powers {item!r}: powers must be comma-separated integers 0..8") from None
+    return out
+
+
+def _command_line(args, out):
+    parts = ["rbcshear", "calibrate", "--vertices", str(args.vertices), "--out", str(out),
+             "--shear-modulus", f"{args.shear_modulus:g}", "--bending-rigidity", f"{args.bending_rigidity:g}",
+             "--area", f"{args.area:g}", "--volume", f"{args.volume:g}"]
+    if args.seed:
+        parts += ["--seed", str(args.seed)]
+    if args.no_local_area:
+        parts.append("--no-local-area")
+    for item in args.powers:
+        parts += ["--powers", item]
+    return " ".join(parts)
+
+
+def calibration_report(cal, path=None) -> dict:
+    """The result dict of ``rbcshear calibrate`` from a Calibration (or a file read back)."""
+    s = dict(cal.parameters.get("summary", {}) or {})
+    fits = {}
+    for name in FUNCTIONS:
+        d = cal.fits[name].as_dict()
+        fits[name] = {"coefficients": d["coefficients"], "powers": d["powers"], "stderr": d["stderr"],
+                      "alpha13_range": d["alpha13_range"], "rms_residual": d["rms_residual"],
+                      "n_points": d["n_points"], "units": d["units"]}
+    zero = dict(s.get("quarter_turn_zero_force", {}))
+    out = {
+        "n_vertices": cal.parameters.get("n_vertices"),
+        "quarter_turn_zero_force": zero,
+        "fits": fits,
+        "vs_fixed_fits": s.get("vs_fixed_fits"),
+        "direct_ellipsoid_factors": s.get("direct_ellipsoid_factors"),
+        "reach": s.get("reach"),
+        "integral_check": s.get("integral_check_worst"),
+        "integral_checks": s.get("integral_checks"),
+        "effective_forces": s.get("effective_forces"),
+        "snaps": s.get("snaps"),
+        "holding_forces_pN": s.get("holding_forces_pN"),
+        "quarter_turn_start": s.get("quarter_turn_start"),
+        "n_states": s.get("n_states"), "n_fitted": s.get("n_fitted"),
+        "timings_s": s.get("timings_s"),
+        "energy_unit_J": s.get("energy_unit_J"),
+        "file": None if path is None else str(path),
+    }
+    return out
+
+
+def run_calibrate(args) -> dict:
+    from pipeline.calibration import calibrate
+    from pipeline.potentials_file import write_potentials
+
+    powers = _parse_powers(args.powers)
+    out = Path(args.out) if args.out else Path("rbcshear-out") / f"calibration_N{args.vertices}.h5"
+    if out.exists() and out.is_dir():
+        raise ValueError(f"--out {str(out)!r}: is a directory; give a file name such as calibration.h5")
+    names = {"n_vertices": "--vertices", "shear_modulus": "--shear-modulus",
+             "bending_rigidity": "--bending-rigidity", "area": "--area", "volume": "--volume"}
+    try:
+        cal = calibrate(args.vertices, args.shear_modulus, args.bending_rigidity, args.area, args.volume,
+                        progress=True, seed=args.seed, local_area=not args.no_local_area,
+                        powers=powers or None, command=_command_line(args, out))
+    except ValueError as exc:
+        msg = str(exc)
+        for key, flag in names.items():
+            if msg.startswith(key + "="):
+                msg = flag + msg[len(key):]
+                break
+        if msg.startswith("powers["):
+            msg = "--powers " + msg
+        raise ValueError(msg) from None
+    write_potentials(out, cal)
+    return calibration_report(cal, out)
+
+
+def _fmt(v, spec=".4g"):
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return format(v, spec) if math.isfinite(v) else "nan"
+    return str(v)
+
+
+def print_calibrate(result: dict) -> None:
+    z = result["quarter_turn_zero_force"]
+    print(f"calibration, N = {result['n_vertices']}  ->  {result['file']}")
+    print("quarter-turn zero-force state (phi = pi/2):")
+    print(f"  alpha13 {_fmt(z.get('alpha13'))}  F {_fmt(z.get('energy_muR0sq'))} muR0^2 = {_fmt(z.get('energy_J'))} J"
+          f"  (fixed fits: min F1+F2 = {_fmt(z.get('fixed_fits_min_F1_plus_F2', {}).get('energy_muR0sq'))} at "
+          f"{_fmt(z.get('fixed_fits_min_F1_plus_F2', {}).get('alpha13'))})")
+    print(f"  section {z.get('thin_axis')} (anisotropy {_fmt(z.get('section_anisotropy'))}), holding forces up to "
+          f"{_fmt(z.get('max_holding_force_pN'))} pN, checks {'passed' if z.get('valid') else 'FAILED'}")
+    print("fits (coefficients lowest power first)          range            rms      max |fit - fixed|")
+    for name, f in result["fits"].items():
+        coefs = " ".join(f"{k}:{v:+.4g}" for k, v in f["coefficients"].items())
+        vs = (result.get("vs_fixed_fits") or {}).get(name, {})
+        rng = f["alpha13_range"]
+        print(f"  {name:<8s} {coefs:<40s} [{rng[0]:+.3f}, {rng[1]:+.3f}]  {f['rms_residual']:.2e}  "
+              f"{_fmt(vs.get('max_abs_difference'))} at {_fmt(vs.get('at_alpha13'), '.3f')}")
+    reach = result.get("reach") or {}
+    for fam, paths in reach.items():
+        for name, r in paths.items():
+            line = f"  {name:<18s} valid {r.get('n_valid')}/{r.get('n_states')}"
+            if "last_valid_alpha13" in r:
+                line += f", reaches alpha13 {r['last_valid_alpha13']:+.3f}"
+            if "first_invalid_reasons" in r:
+                line += f"; stopped at {r['first_invalid_alpha13']:+.3f}: {r['first_invalid_reasons']}"
+            print(line)
+    ic = result.get("integral_check") or {}
+    print(f"energy vs integrated force: largest discrepancy {_fmt(ic.get('discrepancy_F'))} muR0^2 "
+          f"({_fmt(ic.get('relative'))} of the path's energy range, path {ic.get('path')})")
+    t = result.get("timings_s") or {}
+    print("time by stage (s): " + ", ".join(f"{k} {v:.2f}" for k, v in t.items()))
+
+
+# ------------------------------------------------------------------ compare
+def _parse_rates(text):
+    try:
+        vals = [float(t) for t in str(text).split(",") if t.strip()]
+    except ValueError:
+        raise ValueError(f"--shear-rates {text!r}: expected comma-separated numbers > 0") from None
+    if not vals or any(not (math.isfinite(v) and v > 0) for v in vals):
+        raise ValueError(f"--shear-rates {text!r}: expected comma-separated finite numbers > 0")
+    return vals
+
+
+def calibration_figures(cal, out_dir, scene) -> list:
+    """F1, F2, α12, f2, f3 against α13: mesh data, calibrated fit, fixed fit (PNG + PDF)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from pipeline.outputs import save_figure
+    from reduced_model.coefficients import FIXED_FITS
+
+    eq = cal.equilibria
+    e0, e9 = eq.get("phi0", {}), eq.get("phi90", {})
+    fit0 = np.asarray(e0.get("fitted", []), dtype=bool)
+    fit9 = np.asarray(e9.get("fitted", []), dtype=bool)
+    written = []
+    F1 = cal.fits["F1"]
+    for name in FUNCTIONS:
+        fit = cal.fits[name]
+        fig, ax = plt.subplots(figsize=(5.2, 3.8))
+        lo, hi = fit.x_range
+        a = np.linspace(lo, hi, 200)
+        wide = np.linspace(min(lo, -0.2), max(hi, 0.55), 300)
+        if name in ("F1", "alpha12") and fit0.any():
+            key = "energy_muR0sq" if name == "F1" else "alpha12"
+            ax.plot(e0["alpha13"][fit0], e0[key][fit0], "o", ms=4, label="mesh, phi = 0")
+            bad = ~np.asarray(e0["valid"], dtype=bool)
+            if bad.any():
+                ax.plot(e0["alpha13"][bad], e0[key][bad], "x", ms=5, color="0.5", label="mesh, failed checks")
+        elif name == "F2" and fit9.any():
+            a9 = e9["alpha13"][fit9]
+            y9 = e9["F2_data_muR0sq"][fit9] if "F2_data_muR0sq" in e9 else e9["energy_muR0sq"][fit9] - F1(a9)
+            ax.plot(a9, y9, "o", ms=4, label="mesh: F(alpha13, pi/2) - F(alpha13, 0)")
+        elif name in ("f2", "f3") and fit0.any():
+            d = e0.get(f"{name}_direct")
+            if d is not None:
+                ok = fit0 & np.isfinite(d)
+                ax.plot(e0["alpha13"][ok], d[ok], "o", ms=4, label="ellipsoid of mesh L1, L2, L3")
+        ax.plot(a, fit(a), "-", lw=2, label="calibrated fit")
+        ax.plot(wide, FIXED_FITS.functions()[name](wide), "--", lw=1.5, label="fixed fit (spec 1.3)")
+        ax.set_xlabel(r"$\alpha_{13}$")
+        ax.set_ylabel(LABELS[name])
+        ax.set_title(f"{name}: N = {cal.parameters.get('n_vertices', '?')}")
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+        written += save_figure(fig, Path(out_dir) / f"calibration_{name}", scene)
+        plt.close(fig)
+    return written
+
+
+def run_compare(args) -> dict:
+    from pipeline.comparison import compare, ratios
+    from pipeline.potentials_file import read_potentials
+    from reduced_model.coefficients import FIXED_FITS
+
+    path = Path(args.potentials) if args.potentials else shipped_potentials()
+    if not path.exists():
+        raise FileNotFoundError(f"--potentials {str(path)!r}: no such file"
+                                + ("" if args.potentials else " (the shipped file is missing; run "
+                                   "rbcshear calibrate --out data/calibration_N578.h5)"))
+    if not (args.eta_in > 0):
+        raise ValueError(f"--eta-in {args.eta_in:g}: must be a finite number > 0")
+    if not (args.tol > 0):
+        raise ValueError(f"--tol {args.tol:g}: must be a finite number > 0")
+    rates = _parse_rates(args.shear_rates)
+    try:
+        cal = read_potentials(path)
+    except ValueError as exc:
+        raise ValueError(f"--potentials: {exc}") from None
+    sets = {"calibrated": cal.coefficient_set(f"calibrated ({path.name})"), "fixed_fits": FIXED_FITS}
+    bar = None
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+        bar = tqdm(total=len(sets) * (2 + len(rates)), desc="compare", file=sys.stderr, leave=False)
+    try:
+        res = compare(sets, args.eta_in, args.potential, rates, tol=args.tol,
+                      progress=(lambda m: (bar.set_postfix_str(m), bar.update(1))) if bar else None)
+    finally:
+        if bar is not None:
+            bar.close()
+    figures = []
+    if not args.no_figures:
+        scene = f"rbcshear compare --potentials {path} --eta-in {args.eta_in:g} --potential {args.potential}"
+        figures = [str(p) for p in calibration_figures(cal, args.out, scene)]
+    out = dict(res)
+    out["ratio_calibrated_to_fixed"] = ratios(res, "calibrated", "fixed_fits")
+    out["potentials"] = str(path)
+    out["n_vertices"] = cal.parameters.get("n_vertices")
+    out["eta_in"] = args.eta_in
+    out["potential"] = args.potential
+    out["shear_rates"] = rates
+    out["figures"] = figures
+    return out
+
+
+def print_compare(result: dict) -> None:
+    cal, fix = result["calibrated"], result["fixed_fits"]
+    print(f"deformable model, eta_in* = {result['eta_in']:g}, potential {result['potential']}; "
+          f"calibration {result['potentials']} (N = {result['n_vertices']})")
+    print(f"{'':28s}{'calibrated':>24s}{'fixed fits':>24s}")
+    for name in FUNCTIONS:
+        keys = sorted(set(cal["coefficients"][name]["coefficients"]) | set(fix["coefficients"][name]["coefficients"]),
+                      key=lambda s: int(s.split("^")[1]))
+        for k in keys:
+            a = cal["coefficients"][name]["coefficients"].get(k)
+            b = fix["coefficients"][name]["coefficients"].get(k)
+            print(f"  {name + ' ' + k:<26s}{_fmt(a, '+.5g'):>24s}{_fmt(b, '+.5g'):>24s}")
+    for key, label in (("shear_rate_tb", "gamma*_tb"), ("shear_rate_tt", "gamma*_tt")):
+        a = f"{_fmt(cal.get(key), '.5g')} +- {_fmt(cal.get(key + '_uncertainty'), '.1g')}"
+        b = f"{_fmt(fix.get(key), '.5g')} +- {_fmt(fix.get(key + '_uncertainty'), '.1g')}"
+        print(f"  {label:<26s}{a:>24s}{b:>24s}")
+    r = result["ratio_calibrated_to_fixed"]
+    print(f"  ratio calibrated/fixed: gamma*_tb {_fmt(r['shear_rate_tb'])}, gamma*_tt {_fmt(r['shear_rate_tt'])}")
+    print(f"  {'gamma*':<8s}{'regime':>8s}{'f_phi/gdot':>12s}{'f_phi*tau':>11s}{'theta_pp':>10s}{'a13_pp':>9s}{'a13_mean':>10s}"
+          f"   |{'regime':>8s}{'f_phi/gdot':>12s}{'f_phi*tau':>11s}{'theta_pp':>10s}{'a13_pp':>9s}{'a13_mean':>10s}")
+    for p, q in zip(cal["points"], fix["points"]):
+        def cols(x):
+            return (f"{x['regime']:>8s}{_fmt(x['f_phi_per_gamma']):>12s}{_fmt(x['f_phi_per_tau']):>11s}"
+                    f"{_fmt(x['theta_amplitude']):>10s}{_fmt(x['alpha13_amplitude']):>9s}{_fmt(x['alpha13_mean']):>10s}")
+        print(f"  {p['shear_rate']:<8g}{cols(p)}   |{cols(q)}")
+    for name in ("calibrated", "fixed_fits"):
+        for kind, msg in (result[name].get("errors") or {}).items():
+            print(f"  {name} {kind}: {msg}")
+    if result.get("figures"):
+        print("figures: " + ", ".join(result["figures"]))

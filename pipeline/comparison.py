@@ -1,0 +1,133 @@
+"""Dynamics with calibrated potentials against the fixed fits (spec 1.3, issue 4 item 5).
+
+:func:`compare` runs the deformable model (spec 1.3) with each coefficient set — the
+pipeline hands ``reduced_model`` the coefficient arrays of a calibration file exactly as it
+hands it the fixed fits (:class:`~reduced_model.coefficients.CoefficientSet`) — and
+reports, per set:
+
+- γ̇*_tb and γ̇*_tt (the saddle-nodes of the TB and TT cycles, by root finding on the
+  section maps: :func:`reduced_model.searches.transitions`) with their uncertainties;
+- at each requested shear rate γ̇* (classify with the given accuracy): the regime, the
+  membrane frequency f_φ per γ̇ and per 1/τ (a rotation is a change of π, spec 1.4),
+  f_θ, and the swinging: peak-to-peak amplitudes and means of θ and α13, T_tt.
+
+Everything is dimensionless (γ̇* = γ̇τ, τ = η0 R0/μ; η_in* = η_in/η0; η_mb* = 3.1 η_in*).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+from reduced_model.coefficients import FUNCTION_NAMES, CoefficientSet
+
+#: shear rates (γ̇*) at which the TT frequency and swinging are compared by default
+DEFAULT_SHEAR_RATES = (0.05, 0.1, 0.3, 1.0)
+
+
+def _finite_or_none(v):
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) else None
+
+
+def coefficient_table(cs: CoefficientSet) -> dict:
+    """The set's five functions: powers and values (lowest power first, powers named)."""
+    out = {}
+    for name in FUNCTION_NAMES:
+        p = getattr(cs, name)
+        out[name] = {"powers": [int(k) for k in p.powers],
+                     "coefficients": {f"a^{int(k)}": float(v) for k, v in zip(p.powers, p.values)},
+                     "stderr": None if p.uncertainties is None else [float(s) for s in p.uncertainties]}
+    out["alpha13_max"] = float(cs.alpha13_max)
+    out["alpha13_range"] = None if cs.alpha13_range is None else [float(v) for v in cs.alpha13_range]
+    return out
+
+
+def compare(coefficient_sets: dict, eta_in: float = 0.5, potential: str = "F0",
+            shear_rates=DEFAULT_SHEAR_RATES, accuracy=None, tol: float = 1e-4, settings=None,
+            progress=None) -> dict:
+    """Run the deformable model with every coefficient set and report side by side.
+
+    coefficient_sets: {name: CoefficientSet}; eta_in: η_in* (> 0; η_mb* = 3.1 η_in*);
+    potential: 'F0' or 'Fa'; shear_rates: γ̇* values (> 0) for the frequency/swinging
+    table; accuracy: :class:`reduced_model.simulate.Accuracy` of those runs (default
+    Accuracy()); tol: absolute tolerance of γ̇*_tb, γ̇*_tt; settings: MapSettings of the
+    searches; progress: optional callable(message).
+
+    Returns {name: {shear_rate_tb, shear_rate_tb_uncertainty, shear_rate_tt,
+    shear_rate_tt_uncertainty, transitions (full records), coefficients, points: [{shear_rate,
+    regime, f_phi_per_gamma, f_phi_per_tau, f_theta_per_gamma, theta_amplitude,
+    theta_mean, alpha13_amplitude, alpha13_mean, T_tt, ...}], eta_in, eta_mb, potential,
+    seconds}}. A set whose transition search fails keeps None there and the reason under
+    'errors'.
+    """
+    from reduced_model.models import DeformableModel, require_finite
+    from reduced_model.observables import classify
+    from reduced_model.searches import MapSettings, transition
+    from reduced_model.simulate import Accuracy
+
+    if not isinstance(coefficient_sets, dict) or not coefficient_sets:
+        raise ValueError("coefficient_sets: a non-empty dict {name: CoefficientSet} is required")
+    for name, cs in coefficient_sets.items():
+        if not isinstance(cs, CoefficientSet):
+            raise ValueError(f"coefficient_sets[{name!r}]: a CoefficientSet is required; got {type(cs).__name__}")
+    eta_in = require_finite("eta_in", eta_in, positive=True)
+    if potential not in ("F0", "Fa"):
+        raise ValueError(f"potential={potential!r}: the deformable model accepts F0 or Fa")
+    rates = [require_finite("shear_rates", g, positive=True) for g in shear_rates]
+    tol = require_finite("tol", tol, positive=True)
+    accuracy = accuracy if accuracy is not None else Accuracy()
+    settings = settings if settings is not None else MapSettings()
+    out = {}
+    for name, cs in coefficient_sets.items():
+        t0 = time.perf_counter()
+        model = DeformableModel(rates[0] if rates else 0.1, eta_in, potential=potential, coefficients=cs)
+        rec = {"eta_in": eta_in, "eta_mb": float(model.eta_mb), "potential": potential,
+               "coefficients": coefficient_table(cs), "errors": {}}
+        trans = {}
+        for kind in ("TB", "TT"):
+            if progress:
+                progress(f"{name}: gamma*_{kind.lower()}")
+            try:
+                tr = transition(model, kind, tol, None, settings)
+                trans[kind] = tr.as_dict()
+                rec[f"shear_rate_{kind.lower()}"] = float(tr.shear_rate)
+                rec[f"shear_rate_{kind.lower()}_uncertainty"] = float(tr.uncertainty)
+            except (ValueError, RuntimeError) as exc:
+                rec[f"shear_rate_{kind.lower()}"] = None
+                rec[f"shear_rate_{kind.lower()}_uncertainty"] = None
+                rec["errors"][kind] = str(exc).splitlines()[0]
+        rec["transitions"] = trans
+        points = []
+        for g in rates:
+            if progress:
+                progress(f"{name}: gamma* = {g:g}")
+            c = classify(model.with_shear_rate(g), accuracy)
+            sw = c.swinging
+            points.append({
+                "shear_rate": g, "regime": c.regime, "ratio": c.ratio,
+                "f_phi_per_gamma": _finite_or_none(c.f_phi), "f_phi_per_tau": _finite_or_none(c.f_phi_per_tau),
+                "f_phi_stderr": _finite_or_none(c.f_phi_stderr),
+                "f_theta_per_gamma": _finite_or_none(c.f_theta),
+                "theta_amplitude": _finite_or_none(sw.get("theta_amplitude")),
+                "theta_mean": _finite_or_none(sw.get("theta_mean")),
+                "alpha13_amplitude": _finite_or_none(sw.get("alpha13_amplitude")),
+                "alpha13_mean": _finite_or_none(sw.get("alpha13_mean")),
+                "alpha13_max": _finite_or_none(sw.get("alpha13_max")),
+                "T_tt": _finite_or_none(sw.get("T_tt")),
+                "phi_rotations": int(c.phi_rotations), "status": c.status})
+        rec["points"] = points
+        rec["seconds"] = time.perf_counter() - t0
+        out[name] = rec
+    return out
+
+
+def ratios(result: dict, numerator: str, denominator: str) -> dict:
+    """γ̇*_tb and γ̇*_tt of one set divided by another's (None where either is missing)."""
+    out = {}
+    for key in ("shear_rate_tb", "shear_rate_tt"):
+        a, b = result[numerator].get(key), result[denominator].get(key)
+        out[key] = a / b if a is not None and b else None
+    return out

@@ -1,0 +1,148 @@
+"""`rbcshear calibrate` and `rbcshear compare` (issue 4 item 5): JSON keys, files, figures,
+one-line errors with exit status 2."""
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pipeline.cli import main
+from pipeline.fits import DEFAULT_POWERS, fit_polynomial
+from pipeline.potentials_file import Calibration, default_provenance, read_potentials
+from reduced_model.coefficients import FIXED_FITS
+
+SHIPPED = Path(__file__).resolve().parents[2] / "data" / "calibration_N578.h5"
+
+
+def _run(argv, capsys):
+    code = main(argv)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def _fake_calibration(*args, **kwargs):
+    """A small calibration with the structure calibrate() returns (no mesh work)."""
+    a = np.linspace(-0.1, 0.45, 12)
+    fits = {n: fit_polynomial(n, a, FIXED_FITS.functions()[n](a), DEFAULT_POWERS[n]) for n in DEFAULT_POWERS}
+    eq = {fam: {"alpha13": a, "energy_muR0sq": FIXED_FITS.F1(a), "fitted": np.ones(a.size, bool),
+                "valid": np.ones(a.size, bool), "alpha12": FIXED_FITS.alpha12(a),
+                "f2_direct": FIXED_FITS.f2(a), "f3_direct": FIXED_FITS.f3(a)} for fam in ("phi0", "phi90")}
+    summary = {"quarter_turn_zero_force": {"alpha13": -0.1, "energy_J": 1e-17, "energy_muR0sq": 0.155,
+                                           "valid": True},
+               "timings_s": {"total": 0.0}, "reach": {}, "vs_fixed_fits": {}}
+    mesh = {"vertices": np.zeros((4, 3)), "faces": np.array([[0, 1, 2]]), "r0": np.ones(3),
+            "generator": {"n_vertices": 4}}
+    return Calibration(fits=fits, equilibria=eq, mesh=mesh,
+                       parameters={"n_vertices": args[0] if args else 578, "summary": summary},
+                       provenance=default_provenance(command=kwargs.get("command", "")))
+
+
+def test_calibrate_json_keys_and_file(capsys, tmp_path, monkeypatch):
+    seen = {}
+
+    def fake(*args, **kwargs):
+        seen.update(args=args, kwargs=kwargs)
+        return _fake_calibration(*args, **kwargs)
+
+    monkeypatch.setattr("pipeline.calibration.calibrate", fake)
+    out = tmp_path / "sub" / "cal.h5"
+    code, text, err = _run(["calibrate", "--vertices", "600", "--out", str(out), "--shear-modulus", "5",
+                            "--powers", "F2=0,1,2", "--json"], capsys)
+    assert code == 0, err
+    rep = json.loads(text)
+    assert rep["file"] == str(out) and out.exists()
+    assert set(rep["quarter_turn_zero_force"]) >= {"alpha13", "energy_J"}
+    assert set(rep["fits"]) == {"F1", "F2", "alpha12", "f2", "f3"}
+    for name, f in rep["fits"].items():
+        assert set(f) >= {"coefficients", "alpha13_range", "rms_residual", "powers"}
+        keys = list(f["coefficients"])
+        assert keys == [f"a^{k}" for k in f["powers"]] and f["powers"] == sorted(f["powers"])  # lowest first
+    assert rep["fits"]["F1"]["powers"] == [2, 3, 4]
+    # the arguments reached calibrate(), and the command line is the provenance
+    assert seen["args"][:2] == (600, 5.0) and seen["kwargs"]["powers"] == {"F2": (0, 1, 2)}
+    back = read_potentials(out)
+    assert back.provenance["command"].startswith("rbcshear calibrate --vertices 600")
+
+
+def test_calibrate_table_output(capsys, tmp_path, monkeypatch):
+    monkeypatch.setattr("pipeline.calibration.calibrate", _fake_calibration)
+    code, text, err = _run(["calibrate", "--out", str(tmp_path / "c.h5")], capsys)
+    assert code == 0, err
+    assert "quarter-turn zero-force state" in text and "F1" in text
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["--vertices", "50"], "--vertices"),
+    (["--vertices", "300000"], "--vertices"),
+    (["--shear-modulus", "0"], "--shear-modulus"),
+    (["--bending-rigidity", "-1"], "--bending-rigidity"),
+    (["--area", "-5"], "--area"),
+    (["--volume", "300"], "--volume"),
+    (["--powers", "F9=1,2"], "--powers"),
+    (["--powers", "F2=a,b"], "--powers"),
+    (["--powers", "F2=0,9"], "powers"),
+])
+def test_calibrate_errors_are_one_line_with_exit_2(capsys, tmp_path, argv, flag):
+    code, text, err = _run(["calibrate", "--out", str(tmp_path / "x.h5")] + argv, capsys)
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and flag in err
+    assert not (tmp_path / "x.h5").exists()
+
+
+def test_nan_argument_is_refused_by_the_parser(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["calibrate", "--shear-modulus", "nan"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "--shear-modulus" in err
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["--potentials", "does-not-exist.h5"], "--potentials"),
+    (["--eta-in", "0"], "--eta-in"),
+    (["--shear-rates", "0.1,-1"], "--shear-rates"),
+    (["--shear-rates", "abc"], "--shear-rates"),
+    (["--tol", "0"], "--tol"),
+])
+def test_compare_errors_are_one_line_with_exit_2(capsys, argv, flag):
+    code, text, err = _run(["compare", "--no-figures"] + argv, capsys)
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and flag in err
+
+
+def test_compare_refuses_a_damaged_file(capsys, tmp_path):
+    bad = tmp_path / "bad.h5"
+    bad.write_bytes(SHIPPED.read_bytes()[:5000])
+    code, text, err = _run(["compare", "--potentials", str(bad), "--no-figures"], capsys)
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and "not a usable potentials file" in err
+
+
+def test_compare_json_keys_and_figures(capsys, tmp_path):
+    """Default --potentials is the shipped file; both sets side by side; figures F1, F2,
+    α12, f2, f3 as PNG and PDF with provenance metadata."""
+    out = tmp_path / "figs"
+    code, text, err = _run(["compare", "--shear-rates", "0.2", "--tol", "1e-3", "--out", str(out), "--json"],
+                           capsys)
+    assert code == 0, err
+    rep = json.loads(text)
+    assert rep["potentials"] == str(SHIPPED)
+    for name in ("calibrated", "fixed_fits"):
+        s = rep[name]
+        assert s["shear_rate_tb"] > 0 and s["shear_rate_tt"] > s["shear_rate_tb"]
+        assert s["points"][0]["regime"] == "TT"
+        assert set(s["coefficients"]) >= {"F1", "F2", "alpha12", "f2", "f3"}
+    assert rep["fixed_fits"]["coefficients"]["F2"]["coefficients"] == {"a^0": 0.2, "a^1": 0.8}
+    names = sorted(p.name for p in out.iterdir())
+    for fn in ("F1", "F2", "alpha12", "f2", "f3"):
+        assert f"calibration_{fn}.png" in names and f"calibration_{fn}.pdf" in names
+    from PIL import Image
+
+    meta = Image.open(out / "calibration_F2.png").info
+    assert "rbcshear" in meta.get("Software", "") and "compare" in meta.get("Title", "")
+
+
+def test_compare_table_output(capsys, tmp_path):
+    code, text, err = _run(["compare", "--shear-rates", "0.2", "--tol", "1e-3", "--no-figures"], capsys)
+    assert code == 0, err
+    assert "gamma*_tb" in text and "gamma*_tt" in text and "calibrated" in text and "fixed fits" in text
