@@ -184,6 +184,11 @@ class DeformableModel:
         p[_rhs.PD_ALPHA_MAX] = self.coefficients.alpha13_max
         p[_rhs.PD_KIND] = potential_code(self.potential)
         p[_rhs.PD_SHAPE_TERM] = 1.0 if (self.fa_shape_term and p[_rhs.PD_KIND] == POTENTIAL_FA) else 0.0
+        den = 32.0 + 23.0 * self.eta_in + 16.0 * self.eta_mb   # spec 1.3: A0, A1
+        p[_rhs.PD_A0_OVER_SHEAR] = 45.0 / (2.0 * np.pi * den * self.v_star) / self.shear_rate
+        p[_rhs.PD_A1] = 60.0 / den
+        p[_rhs.PD_INV_SHEAR_VSTAR] = 1.0 / (self.shear_rate * self.v_star)
+        p[_rhs.PD_INV_ALPHA_MAX2] = 1.0 / self.coefficients.alpha13_max ** 2
         dense = self.coefficients.dense()
         p[_rhs.PD_COEF:] = dense.ravel()
         for row in range(dense.shape[0]):

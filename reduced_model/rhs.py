@@ -48,7 +48,10 @@ N_FIXED_PARAMS = 6
 (PD_SHEAR, PD_ETA_IN, PD_ETA_MB, PD_VSTAR, PD_ALPHA_MAX, PD_KIND,
  PD_SHAPE_TERM) = range(7)
 PD_DEGREE = 7  # 5 entries: the highest power present in each row (Horner starts there)
-PD_COEF = 12  # start of the dense (5, MAX_DEGREE+1) coefficient block, row-major
+# constants of the shape and phase equations, computed once by the model (spec 1.3):
+# A0/γ̇*, A1, 1/(γ̇* V*), 1/α13_max²
+PD_A0_OVER_SHEAR, PD_A1, PD_INV_SHEAR_VSTAR, PD_INV_ALPHA_MAX2 = range(12, 16)
+PD_COEF = 16  # start of the dense (5, MAX_DEGREE+1) coefficient block, row-major
 N_COEF_ROW = MAX_DEGREE + 1
 N_DEFORMABLE_PARAMS = PD_COEF + 5 * N_COEF_ROW
 ROW_F1, ROW_F2, ROW_ALPHA12, ROW_SHAPE_F2, ROW_SHAPE_F3 = range(5)
@@ -128,19 +131,20 @@ def shape_equation_rates(p):
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def rhs_deformable(theta, phi, alpha, p):
     """Deformable cell (spec 1.3): θ, φ with coefficients at the current α13, and α13."""
-    shear = p[PD_SHEAR]
     F, dF_dphi, dF_dalpha, r = deformable_free_energy(p, alpha, phi)
-    f0 = 2.0 / (r + 1.0 / r)
-    f1 = 0.5 * (r - 1.0 / r)
+    # a1/a2 = r: f0 = 2/(r + 1/r) = 2r/(r² + 1), f1 = (r² − 1)/(2r)
+    r2 = r * r
+    f0 = 2.0 * r / (r2 + 1.0)
+    f1 = (r2 - 1.0) / (2.0 * r)
     f2, _ = poly_row(p, ROW_SHAPE_F2, alpha)
     f3, _ = poly_row(p, ROW_SHAPE_F3, alpha)
-    c0 = 3.0 * f2 / (8.0 * np.pi * f1)
     d = 1.0 + f2 * (p[PD_ETA_IN] - 1.0) + f2 * f3 * p[PD_ETA_MB]
     c2t = np.cos(2.0 * theta)
-    dphi = -(c0 / (shear * p[PD_VSTAR]) * dF_dphi + c2t) / (2.0 * f1 * d)
-    a0, a1 = shape_equation_rates(p)
-    ratio = alpha / p[PD_ALPHA_MAX]
-    dalpha = (1.0 - ratio * ratio) * (-(a0 / shear) * dF_dalpha + a1 * np.sin(2.0 * theta))
+    # c0/(γ̇* V*) ∂F/∂φ with c0 = 3 f2/(8π f1)
+    barrier = 3.0 * f2 / (8.0 * np.pi * f1) * p[PD_INV_SHEAR_VSTAR] * dF_dphi
+    dphi = -(barrier + c2t) / (2.0 * f1 * d)
+    dalpha = ((1.0 - alpha * alpha * p[PD_INV_ALPHA_MAX2])
+              * (-p[PD_A0_OVER_SHEAR] * dF_dalpha + p[PD_A1] * np.sin(2.0 * theta)))
     return 0.5 * (-1.0 + f0 * f1 * c2t) - f0 * dphi, dphi, dalpha
 
 
