@@ -156,15 +156,36 @@ def matched_accuracy(quick: bool):
 
 
 def searches(quick: bool):
-    print("\n4. Searches (after compilation)")
-    try:
-        from reduced_model import searches as S
-    except ImportError:
-        print("   (reduced_model.searches not available)")
-        return
-    for label, fn in getattr(S, "BENCHMARKS", {}).items():
-        t = median_time(fn, repeat=1 if quick else 3)
-        print(f"   {label:<50s} {t:8.2f} s")
+    print("\n4. Searches (after compilation, median of 3)")
+    from reduced_model import searches as S
+    fixed = FixedShapeModel((1.0, 0.25, 1.0), 0.78)
+    lw = S.locking_window(fixed, (1, 1), (0.7, 0.85), tol=1e-6, check=False, branches=False)
+    t_lw = median_time(lambda: S.locking_window(fixed, (1, 1), (0.7, 0.85), tol=1e-6,
+                                                check=False, branches=False), repeat=3)
+    print(f"   1:1 window edges to 1e-6 (F0, 1:0.25:1, eta_eff* = 1): [{lw.lower:.7f}, {lw.upper:.7f}]"
+          f"  {t_lw:.3f} s   (target < 2 s)")
+    deformable = DeformableModel(0.1, 0.5)
+    tr = S.transitions(deformable, tol=1e-6, finite_run=False)
+    t_tr = median_time(lambda: S.transitions(deformable, tol=1e-6, finite_run=False), repeat=3)
+    print(f"   both deformable transitions to 1e-6 (F0, eta_in* = 0.5): tb {tr['TB'].shear_rate:.7f},"
+          f" tt {tr['TT'].shear_rate:.7f}  {t_tr:.2f} s   (target < 20 s)")
+
+
+def observed_driver(quick: bool):
+    print("\n5. The observing driver (events, section landing, statistics) per step, 1 core")
+    for name, model in (("fixed", FIXED), ("deformable", DEFORMABLE)):
+        for method in ("rk4", "dop853"):
+            acc = Accuracy(method=method, dt=0.02, t_transient=0.0, t_measure=5000.0 if quick else 20000.0,
+                           stop_sections=0, max_events=200_000)
+            run(model, acc)
+            r = None
+
+            def go():
+                nonlocal r
+                r = run(model, acc)
+            t = median_time(go)
+            steps = r.summary[I.S_N_STEPS]
+            print(f"   {name:<11s} {method:<7s} {1e9 * t / steps:8.1f} ns/step  ({int(steps)} steps)")
 
 
 def main():
@@ -177,6 +198,7 @@ def main():
     rows = per_step_table(args.quick)
     scipy_per_step(rows, args.quick)
     matched_accuracy(args.quick)
+    observed_driver(args.quick)
     searches(args.quick)
     print("\nmachine at the end:", machine())
 
