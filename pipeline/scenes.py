@@ -579,7 +579,6 @@ def _resolve_model(c: _Checker, raw: dict, compute: str, axes: list) -> ModelSpe
     task_t = raw.get(compute) if isinstance(raw.get(compute), dict) else {}
     if compute in ("trajectory", "return_map") and isinstance(task_t.get("vary"), str):
         vary = task_t["vary"]
-    provided = set(m) | {f"sweep:{p}" for p in swept} | ({f"vary:{vary}"} if vary else set())
 
     fixed_signals = [k for k in _FIXED_KEYS if k in m] + \
         [f"sweep.{a.name}.parameter = \"{a.parameter}\"" for a in axes if a.parameter in ("U_e", "eta_eff", "aspect")] + \

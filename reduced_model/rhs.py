@@ -18,7 +18,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from reduced_model.coefficients import MAX_DEGREE, poly_curvature, poly_value_and_slope
+from reduced_model.coefficients import MAX_DEGREE, poly_curvature
 from reduced_model.potentials import POTENTIAL_FA, barrier_profile, barrier_slope
 
 MODEL_KS = 0

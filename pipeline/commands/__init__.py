@@ -3,3 +3,17 @@
 A handler receives the parsed namespace and returns a dict (the JSON object for
 ``--json``) or raises ``ValueError`` for bad input (exit status 2, one line).
 """
+
+import argparse as _argparse
+import math as _math
+
+
+def finite_float(text: str) -> float:
+    """argparse type: a finite float (NaN and inf are refused with the value named)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise _argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not _math.isfinite(value):
+        raise _argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value

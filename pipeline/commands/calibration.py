@@ -24,11 +24,11 @@ argument, exit status 2.
 """
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import sys
 from pathlib import Path
+from pipeline.commands import finite_float
 
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
@@ -43,14 +43,6 @@ def shipped_potentials() -> Path:
     return Path(__file__).resolve().parents[2] / "data" / "calibration_N578.h5"
 
 
-def _finite(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return value
 
 
 def register(subparsers) -> None:
@@ -62,12 +54,12 @@ def register(subparsers) -> None:
                    help="mesh vertices (default 578; 100..200000)")
     c.add_argument("--out", metavar="FILE.h5", default=None,
                    help="potentials file to write (default rbcshear-out/calibration_N<N>.h5)")
-    c.add_argument("--shear-modulus", type=_finite, default=6.0, metavar="MU",
+    c.add_argument("--shear-modulus", type=finite_float, default=6.0, metavar="MU",
                    help="shear modulus mu in pN/um (default 6 = 6e-6 N/m)")
-    c.add_argument("--bending-rigidity", type=_finite, default=0.2, metavar="KAPPA",
+    c.add_argument("--bending-rigidity", type=finite_float, default=0.2, metavar="KAPPA",
                    help="bending rigidity kappa in pN*um (default 0.2 = 2e-19 J)")
-    c.add_argument("--area", type=_finite, default=135.0, metavar="S", help="membrane area in um^2 (default 135)")
-    c.add_argument("--volume", type=_finite, default=94.0, metavar="V", help="cell volume in um^3 (default 94)")
+    c.add_argument("--area", type=finite_float, default=135.0, metavar="S", help="membrane area in um^2 (default 135)")
+    c.add_argument("--volume", type=finite_float, default=94.0, metavar="V", help="cell volume in um^3 (default 94)")
     c.add_argument("--seed", type=int, default=0, help="mesh seed (default 0: plain Fibonacci spiral)")
     c.add_argument("--no-local-area", action="store_true", help="switch the local-area term off")
     c.add_argument("--powers", action="append", default=[], metavar="NAME=P,P,...",
@@ -82,11 +74,11 @@ def register(subparsers) -> None:
                     "and print gamma*_tb, gamma*_tt, TT frequency and swinging side by side; write figures.")
     p.add_argument("--potentials", metavar="FILE.h5", default=None,
                    help="potentials file (default: the shipped data/calibration_N578.h5)")
-    p.add_argument("--eta-in", type=_finite, default=0.5, metavar="X", help="eta_in* (default 0.5; eta_mb* = 3.1 eta_in*)")
+    p.add_argument("--eta-in", type=finite_float, default=0.5, metavar="X", help="eta_in* (default 0.5; eta_mb* = 3.1 eta_in*)")
     p.add_argument("--potential", choices=("F0", "Fa"), default="F0", help="barrier form (default F0)")
     p.add_argument("--shear-rates", default="0.05,0.1,0.3,1", metavar="G1,G2,...",
                    help="gamma* values for the frequency/swinging table (default 0.05,0.1,0.3,1)")
-    p.add_argument("--tol", type=_finite, default=1e-4, metavar="T",
+    p.add_argument("--tol", type=finite_float, default=1e-4, metavar="T",
                    help="absolute tolerance of gamma*_tb, gamma*_tt (default 1e-4)")
     p.add_argument("--out", metavar="DIR", default="rbcshear-out",
                    help="folder for the figures (default rbcshear-out)")

@@ -13,7 +13,8 @@ All take ``--initial THETA PHI [ALPHA13]`` (default zeros) and the accuracy sett
 from __future__ import annotations
 
 import argparse
-import math
+
+from pipeline.commands import finite_float
 
 ACCEPTS = {
     "ks": "--axes A1 A2 A3 and --eta-eff X (no potential)",
@@ -33,15 +34,6 @@ FLAG_OF = {"axes": "--axes", "eta_eff": "--eta-eff", "potential": "--potential",
            "eta_mb": "--eta-mb", "fa_shape_term": "--fa-shape-term"}
 
 
-def finite_float(text: str) -> float:
-    """argparse type: a finite float (NaN and inf are refused with the value named)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return value
 
 
 def add_accuracy_arguments(parser) -> None:

@@ -22,18 +22,9 @@ interface. Bad arguments give one line naming the argument and exit status 2.
 from __future__ import annotations
 
 import argparse
-import math
+from pipeline.commands import finite_float
 
 
-def _finite(text: str) -> float:
-    """argparse type: a finite float (NaN and inf refused with the value named)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return value
 
 
 def _positive_int(text: str) -> int:
@@ -264,15 +255,15 @@ def register(sub) -> None:
     p = sub.add_parser("lock-window", help="edges in U_e of a p:q locking window (fixed shape)",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--potential", default="F0", choices=["F0", "F4", "Fa"])
-    p.add_argument("--axes", type=_finite, nargs=3, required=True, metavar=("A1", "A2", "A3"),
+    p.add_argument("--axes", type=finite_float, nargs=3, required=True, metavar=("A1", "A2", "A3"),
                    help="semi-axes, a1 > a2 in the flow plane, a3 along the vorticity")
-    p.add_argument("--eta-eff", dest="eta_eff", type=_finite, default=1.0,
+    p.add_argument("--eta-eff", dest="eta_eff", type=finite_float, default=1.0,
                    help="η_eff* (> 0, default 1)")
     p.add_argument("--ratio", default="1:1", help="P:Q, f_θ : f_φ (default 1:1)")
-    p.add_argument("--bracket", type=_finite, nargs=2, required=True, metavar=("LO", "HI"),
+    p.add_argument("--bracket", type=finite_float, nargs=2, required=True, metavar=("LO", "HI"),
                    help="U_e interval holding the window, both ends outside it")
-    p.add_argument("--tol", type=_finite, default=1e-6, help="absolute tolerance in U_e (default 1e-6)")
-    p.add_argument("--rtol", type=_finite, default=None, help="integrator tolerance (default 1e-9)")
+    p.add_argument("--tol", type=finite_float, default=1e-6, help="absolute tolerance in U_e (default 1e-6)")
+    p.add_argument("--rtol", type=finite_float, default=None, help="integrator tolerance (default 1e-9)")
     p.add_argument("--no-check", dest="no_check", action="store_true",
                    help="skip the count checks just inside/outside each edge")
     p.add_argument("--no-branches", dest="no_branches", action="store_true",
@@ -284,17 +275,17 @@ def register(sub) -> None:
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--model", required=True, help="deformable (the only model with these transitions)")
     p.add_argument("--potential", default="F0", choices=["F0", "Fa"])
-    p.add_argument("--eta-in", dest="eta_in", type=_finite, required=True, help="η_in* (> 0)")
-    p.add_argument("--eta-mb", dest="eta_mb", type=_finite, default=None,
+    p.add_argument("--eta-in", dest="eta_in", type=finite_float, required=True, help="η_in* (> 0)")
+    p.add_argument("--eta-mb", dest="eta_mb", type=finite_float, default=None,
                    help="η_mb* (default 3.1 η_in*)")
     p.add_argument("--fa-shape-term", dest="fa_shape_term", action="store_true",
                    help="Fa: let ∂F*/∂α13 carry the α13 dependence of sin²ϑ (spec 1.3)")
-    p.add_argument("--tol", type=_finite, default=1e-6, help="absolute tolerance in γ̇* (default 1e-6)")
-    p.add_argument("--bracket-tb", dest="bracket_tb", type=_finite, nargs=2, metavar=("LO", "HI"),
+    p.add_argument("--tol", type=finite_float, default=1e-6, help="absolute tolerance in γ̇* (default 1e-6)")
+    p.add_argument("--bracket-tb", dest="bracket_tb", type=finite_float, nargs=2, metavar=("LO", "HI"),
                    help="γ̇* interval around γ̇*_tb (default: searched from 0.005-0.1 outwards)")
-    p.add_argument("--bracket-tt", dest="bracket_tt", type=_finite, nargs=2, metavar=("LO", "HI"),
+    p.add_argument("--bracket-tt", dest="bracket_tt", type=finite_float, nargs=2, metavar=("LO", "HI"),
                    help="γ̇* interval around γ̇*_tt")
-    p.add_argument("--rtol", type=_finite, default=None, help="integrator tolerance (default 1e-9)")
+    p.add_argument("--rtol", type=finite_float, default=None, help="integrator tolerance (default 1e-9)")
     p.add_argument("--no-finite-run", dest="no_finite_run", action="store_true",
                    help="skip the naive count-bisection estimates (faster)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -304,16 +295,16 @@ def register(sub) -> None:
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--model", required=True, choices=["fixed", "deformable"])
     p.add_argument("--potential", default="F0", choices=["F0", "F4", "Fa"])
-    p.add_argument("--axes", type=_finite, nargs=3, metavar=("A1", "A2", "A3"))
-    p.add_argument("--eta-eff", dest="eta_eff", type=_finite, default=None)
-    p.add_argument("--eta-in", dest="eta_in", type=_finite, default=None)
-    p.add_argument("--U-e", dest="U_e", type=_finite, nargs=3, metavar=("LO", "HI", "N"))
-    p.add_argument("--shear-rate", dest="shear_rate", type=_finite, nargs=3, metavar=("LO", "HI", "N"))
+    p.add_argument("--axes", type=finite_float, nargs=3, metavar=("A1", "A2", "A3"))
+    p.add_argument("--eta-eff", dest="eta_eff", type=finite_float, default=None)
+    p.add_argument("--eta-in", dest="eta_in", type=finite_float, default=None)
+    p.add_argument("--U-e", dest="U_e", type=finite_float, nargs=3, metavar=("LO", "HI", "N"))
+    p.add_argument("--shear-rate", dest="shear_rate", type=finite_float, nargs=3, metavar=("LO", "HI", "N"))
     p.add_argument("--log", action="store_true", help="geometric spacing")
     p.add_argument("--continuation", default="none", choices=["none", "up", "down"],
                    help="start each point from the previous one's final state")
     p.add_argument("--workers", type=_positive_int, default=None, help="threads (default all)")
-    p.add_argument("--t-measure", dest="t_measure", type=_finite, default=None,
+    p.add_argument("--t-measure", dest="t_measure", type=finite_float, default=None,
                    help="longest measurement, units 1/γ̇ (default 3000)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=sweep_handler, printer=print_sweep)

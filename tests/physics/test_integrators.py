@@ -101,7 +101,6 @@ def test_rk4_section_times_converge_at_fourth_order():
     falls like dt⁴ (linear interpolation between steps would give dt²)."""
     axes, eta = (1.0, 0.25, 1.0), 5.0
     model = FixedShapeModel(axes, 0.0, "F0", eta)
-    exact = float(ks_closed_form(*axes, eta_eff=eta).tumbling_period) / 2
     dts = np.array([0.4, 0.2, 0.1, 0.05])
     errors = []
     for dt in dts:

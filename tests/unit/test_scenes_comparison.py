@@ -2,7 +2,7 @@
 exactly as the built-in fixed fits do."""
 from __future__ import annotations
 
-import textwrap
+
 
 import numpy as np
 import pytest
