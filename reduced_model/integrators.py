@@ -695,9 +695,16 @@ def integrate_fixed_steps(method, model, p, y0, h, n_steps, out):
         y[j] = y0[j]
     for _ in range(n_steps):
         rhs_into(model, y, p, f)
-        if method == METHOD_ROSENBROCK:
-            _jacobian_fd(model, p, y, f, jac, V[0], V[1])
-        substep(method, model, p, y, f, h, K, V, jac, lu, out)
+        if method == METHOD_RK4:  # the inlined hot paths
+            _rk4_stages(model, p, y, f, h, K, V[0], out)
+        elif method == METHOD_DOPRI5:
+            _erk_stages(model, p, y, f, h, 1, K, V[0], out)
+        elif method == METHOD_DOP853:
+            _erk_stages(model, p, y, f, h, 2, K, V[0], out)
+        else:
+            if method == METHOD_ROSENBROCK:
+                _jacobian_fd(model, p, y, f, jac, V[0], V[1])
+            substep(method, model, p, y, f, h, K, V, jac, lu, out)
         for j in range(3):
             y[j] = out[j]
 

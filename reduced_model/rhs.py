@@ -101,24 +101,36 @@ def coef_row(p, row):
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def deformable_free_energy(p, alpha, phi):
+def deformable_free_energy_a12(p, alpha, phi):
     """F*(α13, φ) = F1*(α13) + F2*(α13) s(φ, r(α13)) and its partial derivatives (spec 1.3).
 
-    Returns (F, ∂F/∂φ, ∂F/∂α13, r) in units μR0², with r = a1/a2 = (1+α12)/(1−α12).
-    For Fa, the dependence of s on α13 through r enters ∂F/∂α13 only when the
-    shape-term switch is on (the default leaves it out; spec 1.3).
+    Returns (F, ∂F/∂φ, ∂F/∂α13, α12) in units μR0²; r = a1/a2 = (1+α12)/(1−α12) is formed
+    only for the Fa barrier (F0 does not depend on it). For Fa, the dependence of s on
+    α13 through r enters ∂F/∂α13 only when the shape-term switch is on (the default
+    leaves it out; spec 1.3).
     """
     f1v, f1s = poly_row(p, ROW_F1, alpha)
     f2v, f2s = poly_row(p, ROW_F2, alpha)
     a12, a12s = poly_row(p, ROW_ALPHA12, alpha)
-    r = (1.0 + a12) / (1.0 - a12)
     kind = int(p[PD_KIND])
-    s, ds_dphi, ds_dr = barrier_profile(kind, phi, r)
-    dF_dalpha = f1s + f2s * s
-    if kind == POTENTIAL_FA and p[PD_SHAPE_TERM] != 0.0:
-        dr_dalpha = 2.0 / ((1.0 - a12) * (1.0 - a12)) * a12s
-        dF_dalpha += f2v * ds_dr * dr_dalpha
-    return f1v + f2v * s, f2v * ds_dphi, dF_dalpha, r
+    if kind == POTENTIAL_FA:
+        r = (1.0 + a12) / (1.0 - a12)
+        s, ds_dphi, ds_dr = barrier_profile(kind, phi, r)
+        dF_dalpha = f1s + f2s * s
+        if p[PD_SHAPE_TERM] != 0.0:
+            dr_dalpha = 2.0 / ((1.0 - a12) * (1.0 - a12)) * a12s
+            dF_dalpha += f2v * ds_dr * dr_dalpha
+    else:
+        s, ds_dphi, ds_dr = barrier_profile(kind, phi, 1.0)
+        dF_dalpha = f1s + f2s * s
+    return f1v + f2v * s, f2v * ds_dphi, dF_dalpha, a12
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def deformable_free_energy(p, alpha, phi):
+    """(F, ∂F/∂φ, ∂F/∂α13, r = a1/a2) of :func:`deformable_free_energy_a12` (spec 1.3)."""
+    F, dF_dphi, dF_dalpha, a12 = deformable_free_energy_a12(p, alpha, phi)
+    return F, dF_dphi, dF_dalpha, (1.0 + a12) / (1.0 - a12)
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -131,11 +143,11 @@ def shape_equation_rates(p):
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def rhs_deformable(theta, phi, alpha, p):
     """Deformable cell (spec 1.3): θ, φ with coefficients at the current α13, and α13."""
-    F, dF_dphi, dF_dalpha, r = deformable_free_energy(p, alpha, phi)
-    # a1/a2 = r: f0 = 2/(r + 1/r) = 2r/(r² + 1), f1 = (r² − 1)/(2r)
-    r2 = r * r
-    f0 = 2.0 * r / (r2 + 1.0)
-    f1 = (r2 - 1.0) / (2.0 * r)
+    F, dF_dphi, dF_dalpha, a12 = deformable_free_energy_a12(p, alpha, phi)
+    # with a1/a2 = (1+α12)/(1−α12): f0 = (1 − α12²)/(1 + α12²), f1 = 2α12/(1 − α12²)
+    q = a12 * a12
+    f0 = (1.0 - q) / (1.0 + q)
+    f1 = 2.0 * a12 / (1.0 - q)
     f2, _ = poly_row(p, ROW_SHAPE_F2, alpha)
     f3, _ = poly_row(p, ROW_SHAPE_F3, alpha)
     d = 1.0 + f2 * (p[PD_ETA_IN] - 1.0) + f2 * f3 * p[PD_ETA_MB]
