@@ -57,18 +57,9 @@ PLOTS = {
 
 #: Accuracy presets (integration settings of reduced_model.simulate.Accuracy, the
 #: section-map settings of reduced_model.searches.MapSettings and the default search
-#: tolerances). Chosen, not yet measured: issue 6 measures and tunes them.
-ACCURACY_PRESETS = {
-    "fast": {"accuracy": {"rtol": 1e-7, "atol": 1e-9, "t_transient": 200.0,
-                          "t_measure": 2000.0, "stop_sections": 40},
-             "map": {"rtol": 1e-7, "atol": 1e-9, "n_grid": 12},
-             "transition_tol": 1e-4, "lock_tol": 1e-5},
-    "standard": {"accuracy": {}, "map": {}, "transition_tol": 1e-5, "lock_tol": 1e-6},
-    "precise": {"accuracy": {"rtol": 1e-11, "atol": 1e-13, "t_transient": 1000.0,
-                             "t_measure": 20000.0, "stop_sections": 200, "max_events": 50000},
-                "map": {"rtol": 1e-11, "atol": 1e-13, "n_grid": 24},
-                "transition_tol": 1e-7, "lock_tol": 1e-8},
-}
+#: tolerances), measured against converged references: docs/accuracy.md.
+from reduced_model.presets import ACCURACY_PRESETS  # noqa: E402
+
 ACCURACY_KEYS = ("preset", "method", "dt", "rtol", "atol", "h_max", "t_transient",
                  "t_measure", "stop_sections", "max_events", "max_steps", "extensions",
                  "n_grid")
