@@ -29,7 +29,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import platform
 import statistics
 import sys
 import time
@@ -45,6 +44,7 @@ from reduced_model.observables import classify                            # noqa
 from reduced_model.rhs import rhs_numpy                                   # noqa: E402
 from reduced_model.searches import MapSettings, locking_window, transitions  # noqa: E402
 from reduced_model.simulate import Accuracy, run                          # noqa: E402
+from machine import describe  # benchmarks/machine.py
 
 SHAPE = (1.0, 0.25, 1.0)
 RUN_CASES = {   # name: (model, rotating angle)
@@ -63,15 +63,7 @@ REF_TOL = 1e-11
 
 
 def machine() -> str:
-    load = os.getloadavg()
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as fh:
-            names = [ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name")]
-            cpu = names[0] if names else cpu
-    except OSError:
-        pass
-    return f"{cpu}; {os.cpu_count()} cores; load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}"
+    return describe()
 
 
 def timed(fn, repeat):

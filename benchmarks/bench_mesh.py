@@ -25,19 +25,11 @@ import statistics  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
+from machine import cpu_name  # benchmarks/machine.py
 
 
 def cpu_info():
-    name = platform.processor() or "?"
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    name = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    return f"{name}; {os.cpu_count()} logical CPUs; Python {platform.python_version()}"
+    return f"{cpu_name()}; {os.cpu_count()} logical CPUs; Python {platform.python_version()}"
 
 
 def timed(fn, repeats):

@@ -12,8 +12,6 @@ Run: .venv/bin/python benchmarks/bench_reduced.py [--quick]
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import statistics
 import time
 
@@ -25,6 +23,7 @@ from reduced_model import integrators as I
 from reduced_model.models import DeformableModel, FixedShapeModel
 from reduced_model.rhs import model_tag, rhs_numpy
 from reduced_model.simulate import Accuracy, run, trajectory
+from machine import describe  # benchmarks/machine.py
 
 FIXED = FixedShapeModel((1.0, 0.25, 1.0), 0.78)    # 1:1 locked: both angles rotate
 DEFORMABLE = DeformableModel(0.2, 0.5)
@@ -40,16 +39,7 @@ def median_time(fn, repeat=5):
 
 
 def machine() -> str:
-    load = os.getloadavg()
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as fh:
-            names = [l.split(":", 1)[1].strip() for l in fh if l.startswith("model name")]
-            cpu = names[0] if names else cpu
-    except OSError:
-        pass
-    return (f"{cpu}; {os.cpu_count()} cores; numba {numba.__version__}, numpy {np.__version__}; "
-            f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
+    return describe()
 
 
 @numba.njit(parallel=True, cache=True)
