@@ -177,6 +177,25 @@ def _check_values(values, name, unit):
     return vals
 
 
+def _equilibrate_along(model, rest, x, current, target, max_substep, control, base_constraints,
+                       force_tol_pN, substep_tol_factor, minimize_kw):
+    """Move the control value (force in pN or separation in μm) from ``current`` to
+    ``target`` in sub-steps ≤ max_substep, each equilibrium warm-started from the last and
+    converged loosely (× substep_tol_factor) except the final one. ``control(v)`` builds the
+    constraint that imposes value v; ``base_constraints`` is a function returning a fresh
+    ConstraintSet of the protocol's holds. Returns (x, constraints, result, evaluations)."""
+    n_eval = 0
+    result = cs = None
+    for v in _ramp(current, target, max_substep) if target != current else [target]:
+        cs = base_constraints()
+        cs.add(control(v))
+        tol = force_tol_pN if v == target else force_tol_pN * substep_tol_factor
+        result = minimize(model, x, cs, force_tol_pN=tol, adjacency=rest.adjacency, **minimize_kw)
+        n_eval += result.n_evaluations
+        x = result.x
+    return x, cs, result, n_eval
+
+
 def stretch_force_control(rest, forces_pN, patches=None, contact_diameter_um=DEFAULT_CONTACT_DIAMETER_UM,
                           patch_fraction=None, hold_on_axis=True, axis_stiffness=DEFAULT_AXIS_STIFFNESS,
                           max_substep_pN=25.0, force_tol_pN=DEFAULT_FORCE_TOL_PN,
@@ -207,16 +226,12 @@ def stretch_force_control(rest, forces_pN, patches=None, contact_diameter_um=DEF
     transverse = transverse_patches(rest.vertices, contact_diameter_um) if hold_rotation else None
     current = float(start_force_pN)
     for f_target in forces:
-        n_eval = 0
-        result = None
-        for f in _ramp(current, f_target, max_substep_pN) if f_target != current else [f_target]:
-            cs = _protocol_constraints(patches, hold_on_axis, axis_stiffness, transverse, extra_constraints)
-            cs.add(PullingForce(patches[0], patches[1], E1, f))
-            final = f == f_target
-            tol = force_tol_pN if final else force_tol_pN * substep_tol_factor
-            result = minimize(model, x, cs, force_tol_pN=tol, adjacency=rest.adjacency, **minimize_kw)
-            n_eval += result.n_evaluations
-            x = result.x
+        x, cs, result, n_eval = _equilibrate_along(
+            model, rest, x, current, f_target, max_substep_pN,
+            lambda f: PullingForce(patches[0], patches[1], E1, f),
+            lambda: _protocol_constraints(patches, hold_on_axis, axis_stiffness, transverse,
+                                          extra_constraints),
+            force_tol_pN, substep_tol_factor, minimize_kw)
         current = f_target
         rec = measure_state(model, x, cs, result, patches)
         rec["force_pN"] = f_target
@@ -258,17 +273,12 @@ def stretch_displacement_control(rest, separations_um, patches=None,
     transverse = transverse_patches(rest.vertices, contact_diameter_um) if hold_rotation else None
     current = d_rest
     for d_target in seps:
-        n_eval = 0
-        result = None
-        steps = _ramp(current, d_target, max_substep_um) if d_target != current else [d_target]
-        for d in steps:
-            cs = _protocol_constraints(patches, hold_on_axis, axis_stiffness, transverse, extra_constraints)
-            cs.add(SeparationRestraint(patches[0], patches[1], E1, d, separation_stiffness))
-            final = d == d_target
-            tol = force_tol_pN if final else force_tol_pN * substep_tol_factor
-            result = minimize(model, x, cs, force_tol_pN=tol, adjacency=rest.adjacency, **minimize_kw)
-            n_eval += result.n_evaluations
-            x = result.x
+        x, cs, result, n_eval = _equilibrate_along(
+            model, rest, x, current, d_target, max_substep_um,
+            lambda d: SeparationRestraint(patches[0], patches[1], E1, d, separation_stiffness),
+            lambda: _protocol_constraints(patches, hold_on_axis, axis_stiffness, transverse,
+                                          extra_constraints),
+            force_tol_pN, substep_tol_factor, minimize_kw)
         current = d_target
         rec = measure_state(model, x, cs, result, patches)
         sep_rec = [r for r in rec["constraints"] if r["name"] == "separation"][0]
