@@ -62,7 +62,7 @@ from reduced_model.presets import ACCURACY_PRESETS  # noqa: E402
 
 ACCURACY_KEYS = ("preset", "method", "dt", "rtol", "atol", "h_max", "t_transient",
                  "t_measure", "stop_sections", "max_events", "max_steps", "extensions",
-                 "n_grid")
+                 "n_grid", "settle_tol")
 METHODS = ("auto", "rk4", "dopri5", "dop853", "rosenbrock")
 DEFAULT_AXES = (1.0, 0.25, 1.0)
 
@@ -462,18 +462,31 @@ def load_scene(path, resolution: str | None = None) -> Scene:
     if n_grid is not None:
         mapset["n_grid"] = n_grid
     extensions = c.integer(acc_t, "extensions", "accuracy", 3, ge=0, le=20)
+    settle_tol = c.number(acc_t, "settle_tol", "accuracy", preset["settle_tol"], ge=0.0)
     accuracy = {"preset": preset_name, "accuracy": acc, "map": mapset, "extensions": extensions,
-                "transition_tol": preset["transition_tol"], "lock_tol": preset["lock_tol"]}
+                "transition_tol": preset["transition_tol"], "lock_tol": preset["lock_tol"],
+                "settle_tol": settle_tol}
 
     # -- sweep
     sweep_t = c.table(raw, "sweep") or {}
-    c.keys(sweep_t, "sweep", ("x", "y", "continuation", "resolution", "chunk_size", "workers"))
+    c.keys(sweep_t, "sweep", ("x", "y", "continuation", "resolution", "chunk_size", "workers",
+                              "early_stop", "adaptive", "coarse_points", "scheduler",
+                              "batch_size"))
     res = resolution or c.string(sweep_t, "resolution", "sweep", "default", choices=RESOLUTIONS)
     if res not in RESOLUTIONS:
         raise SceneError(f"--resolution must be one of {', '.join(RESOLUTIONS)}; got {res!r}")
     continuation = c.string(sweep_t, "continuation", "sweep", "none", choices=CONTINUATIONS)
     sweep_options = {"chunk_size": c.integer(sweep_t, "chunk_size", "sweep", 0, ge=0),
-                     "workers": c.integer(sweep_t, "workers", "sweep", None, ge=1)}
+                     "workers": c.integer(sweep_t, "workers", "sweep", None, ge=1),
+                     "early_stop": c.boolean(sweep_t, "early_stop", "sweep", True),
+                     "adaptive": c.boolean(sweep_t, "adaptive", "sweep", False),
+                     "coarse_points": c.integer(sweep_t, "coarse_points", "sweep", 12, ge=2),
+                     "scheduler": c.string(sweep_t, "scheduler", "sweep", None),
+                     "batch_size": c.integer(sweep_t, "batch_size", "sweep", 256, ge=1)}
+    if sweep_options["adaptive"] and (compute != "phase_diagram" or continuation != "none"):
+        c.fail("sweep.adaptive", "adaptive sampling refines regime boundaries of a "
+                                 "phase_diagram without continuation (a staircase needs f_rot "
+                                 "at every point; continuation needs every point in order)")
     axes = [a for a in (_axis(c, sweep_t, "x", res), _axis(c, sweep_t, "y", res)) if a is not None]
     if "y" in sweep_t and "x" not in sweep_t:
         c.fail("sweep.y", "needs sweep.x")
@@ -1012,9 +1025,15 @@ def _rel(path) -> str:
 
 
 def _sweep_stage_params(scene: Scene, axes, continuation_dir: str | None) -> dict:
+    # what changes the numbers is in the key; where they run (scheduler, batch size,
+    # workers, chunk size) is not: every executor gives the same result
+    opts = scene.sweep_options
+    acc = dict(scene.accuracy["accuracy"])
+    acc["settle_tol"] = scene.accuracy["settle_tol"] if opts["early_stop"] else 0.0
     return {"model": scene.model.key_params(), "axes": [a.as_dict() for a in axes],
-            "accuracy": scene.accuracy["accuracy"], "extensions": scene.accuracy["extensions"],
-            "continuation": None if continuation_dir is None else {"axis": 0, "direction": continuation_dir}}
+            "accuracy": acc, "extensions": scene.accuracy["extensions"],
+            "continuation": None if continuation_dir is None else {"axis": 0, "direction": continuation_dir},
+            "adaptive": {"coarse_points": opts["coarse_points"]} if opts["adaptive"] else None}
 
 
 def build_stages(scene: Scene) -> tuple[list, str, str | None]:
@@ -1055,6 +1074,12 @@ def build_stages(scene: Scene) -> tuple[list, str, str | None]:
                 how = "" if d is None else (f"; continuation {'increasing' if d == 'up' else 'decreasing'} "
                                             f"{axes[0].parameter} (each point starts from the previous "
                                             f"one's final state)")
+                opts = scene.sweep_options
+                if opts["adaptive"]:
+                    how += (f"; adaptive: a coarse grid (≥ {opts['coarse_points']} points per axis), "
+                            f"refined only where neighbouring regimes differ")
+                if opts["early_stop"] and acc["settle_tol"] > 0:
+                    how += f"; a point stops once its return map repeats to {acc['settle_tol']:g} rad"
                 stages.append(StageSpec(name, "sweep",
                                         f"{what}: classify {grid_text(axes)} points ({mdesc}){how}; "
                                         f"resumable (finished chunks kept on disk)",

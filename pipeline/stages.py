@@ -37,7 +37,7 @@ CODE_MODULES = {
     "calibration": ("mesh_sim.*", "pipeline.calibration", "pipeline.fits",
                     "pipeline.potentials_file") + _PIPE,
     "trajectory": _CORE + _PIPE,
-    "sweep": _CORE + ("reduced_model.sweeps", "pipeline.sweep_store") + _PIPE,
+    "sweep": _CORE + ("reduced_model.sweeps", "reduced_model.adaptive", "pipeline.sweep_store") + _PIPE,
     "ks_closed_form": ("reduced_model.keller_skalak", "reduced_model.shape_factors") + _PIPE,
     "transitions": _CORE + ("reduced_model.searches", "reduced_model.sweeps") + _PIPE,
     "lock_window": _CORE + ("reduced_model.searches",) + _PIPE,
@@ -224,15 +224,33 @@ def physical_frequencies(points_params: list, f: np.ndarray) -> np.ndarray:
 class Context:
     """What the runners share: the plan, the cache, earlier results, options."""
 
-    def __init__(self, plan, cache, progress=True, workers=None, log=None):
+    def __init__(self, plan, cache, progress=True, workers=None, log=None, scheduler=None):
         self.plan = plan
         self.scene = plan.scene
         self.cache = cache
         self.progress = progress
         self.workers = workers if workers is not None else plan.scene.sweep_options.get("workers")
+        #: a Dask scheduler address (command line first, then the scene); None: local
+        self.scheduler = scheduler or plan.scene.sweep_options.get("scheduler")
+        self._executor = None
         self.results: dict[str, dict] = {}
         self.entries: dict = {}
         self.log = log or (lambda text: None)
+
+    def executor(self):
+        """Where sweep points run (pipeline.executors), made once per run."""
+        if self._executor is None:
+            from pipeline.executors import make_executor
+            opts = self.scene.sweep_options
+            self._executor = make_executor(self.scheduler, self.workers,
+                                           opts.get("chunk_size") or None,
+                                           opts.get("batch_size") or 256)
+        return self._executor
+
+    def close(self) -> None:
+        if self._executor is not None and hasattr(self._executor, "close"):
+            self._executor.close()
+        self._executor = None
 
     def coefficient_set(self, stage):
         """The coefficient set a stage's inputs supply (the fixed fits when none)."""
@@ -373,12 +391,16 @@ def _run_sweep(ctx: Context, stage):
     bar = progress_bar(store.n, stage.name, ctx.progress)
     bar.update(done)
     t0 = time.perf_counter()
+    adaptive = params.get("adaptive")
+    executor = ctx.executor()
+    if executor.describe() != "local":
+        ctx.log(f"  {stage.name}: points run on {executor.describe()}")
     result, info = run_sweep(store, models, acc, params["model"]["initial"],
                              continuation_axis=None if cont is None else cont["axis"],
                              direction="up" if cont is None else cont["direction"],
-                             workers=ctx.workers, chunk_size=ctx.scene.sweep_options.get("chunk_size") or None,
-                             extensions=params["extensions"], progress=bar,
-                             on_chunk=AFTER_CHUNK)
+                             extensions=params["extensions"], adaptive=adaptive is not None,
+                             coarse_points=adaptive["coarse_points"] if adaptive else None,
+                             executor=executor, progress=bar, on_chunk=AFTER_CHUNK)
     bar.close()
     result.seconds = time.perf_counter() - t0
     tree = sweep_tree(result, axes, pparams)
@@ -643,11 +665,19 @@ def materialize(entry, folder: Path) -> list[Path]:
     return written
 
 
-def execute(plan, cache, progress=True, log=None) -> dict:
+def execute(plan, cache, progress=True, log=None, scheduler=None) -> dict:
     """Run the plan; returns {stages: [{name, cached, why, status, seconds, key}],
-    outputs: [paths], seconds}."""
+    outputs: [paths], seconds}. scheduler: a Dask scheduler address for the sweeps
+    (overrides the scene's sweep.scheduler)."""
     preflight(plan)
-    ctx = Context(plan, cache, progress=progress, log=log)
+    ctx = Context(plan, cache, progress=progress, log=log, scheduler=scheduler)
+    try:
+        return _execute(plan, cache, ctx)
+    finally:
+        ctx.close()
+
+
+def _execute(plan, cache, ctx) -> dict:
     t_start = time.perf_counter()
     records = []
     outputs = []

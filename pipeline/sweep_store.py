@@ -157,23 +157,33 @@ def continuation_rows(shape, axis: int, direction: str) -> np.ndarray:
 def run_sweep(store: SweepStore, models: list, accuracy, initial=None, *,
               continuation_axis: int | None = None, direction: str = "up",
               workers: int | None = None, chunk_size: int | None = None, extensions: int = 3,
+              adaptive: bool = False, coarse_points: int | None = None, executor=None,
               progress=None, on_chunk: Callable | None = None) -> tuple:
     """Compute the points of ``store`` not yet done and return (SweepResult, info).
 
     models : the model of every grid point, flat in C order over ``store.shape``;
     initial : (θ, φ[, α13]) for every point (or the first point of each continued row),
     None for zeros; continuation_axis / direction : as in ``grid_sweep``;
-    progress : an object with ``update(n)`` (e.g. tqdm); on_chunk(grid_indices) is called
-    after each chunk is stored. info: {points, already_done, computed, file_state}.
+    adaptive / coarse_points : adaptive sampling (:mod:`reduced_model.adaptive`; not with
+    continuation): the plan is rebuilt from the points already stored, so a resumed
+    adaptive sweep asks for exactly the points the uninterrupted one would;
+    executor : where the points run (:mod:`pipeline.executors`; default the local cores
+    with ``workers`` threads and ``chunk_size``); progress : an object with ``update(n)``
+    (e.g. tqdm); on_chunk(grid_indices) is called after each chunk is stored.
+    info: {points, already_done, computed, file_state, executor[, levels]}.
     """
     from reduced_model import integrators as _int
     from reduced_model.simulate import initial_state
-    from reduced_model.sweeps import iter_continuation, iter_sweep, wrap_angles
+    from reduced_model.sweeps import initial_states, wrap_angles
+    from pipeline.executors import LocalExecutor
 
+    ex = executor if executor is not None else LocalExecutor(workers, chunk_size)
     file_state = store.state or store.open()
     done = store.done_mask()
     already = int(done.sum())
     computed = 0
+    info = {"points": store.n, "already_done": already, "file_state": file_state,
+            "executor": ex.describe()}
 
     def stored(indices, part):
         nonlocal computed
@@ -184,13 +194,32 @@ def run_sweep(store: SweepStore, models: list, accuracy, initial=None, *,
         if on_chunk is not None:
             on_chunk(np.asarray(indices))
 
+    if adaptive:
+        if continuation_axis is not None:
+            raise ValueError("adaptive sampling needs independent points: no continuation")
+        from reduced_model.adaptive import DEFAULT_COARSE_POINTS, AdaptivePlan
+        from reduced_model.sweeps import adaptive_fill
+        plan = AdaptivePlan(store.shape, coarse_points or DEFAULT_COARSE_POINTS)
+        y0_all = initial_states(models, initial)
+        result = store.result()
+
+        def compute(todo):
+            for idx, part in ex.points([models[i] for i in todo], accuracy, y0_all[todo],
+                                       extensions):
+                stored(todo[idx], part)
+                result.set_flat(todo[idx], part)
+            return result.labels().reshape(-1)[todo]
+
+        info["levels"] = adaptive_fill(result, plan, compute)
+        info["computed"] = computed
+        return result, info
+
     if continuation_axis is None:
         missing = np.flatnonzero(~done)
         if missing.size:
-            for chunk in iter_sweep([models[i] for i in missing], accuracy, initial,
-                                    workers=workers, chunk_size=chunk_size,
-                                    extensions=extensions):
-                stored(missing[chunk.indices], chunk.result)
+            y0 = initial_states([models[i] for i in missing], initial)
+            for idx, part in ex.points([models[i] for i in missing], accuracy, y0, extensions):
+                stored(missing[idx], part)
     else:
         rows = continuation_rows(store.shape, continuation_axis, direction)
         n_steps = rows.shape[1]
@@ -209,19 +238,18 @@ def run_sweep(store: SweepStore, models: list, accuracy, initial=None, *,
 
         for m in sorted(set(first_missing.tolist()) - {n_steps}):
             group = np.flatnonzero(first_missing == m)
-            start = None if (m == 0 and initial is None) else np.stack(
-                [entering_state(int(r), m) for r in group])
+            firsts = [models[rows[r, m]] for r in group]
+            start = (initial_states(firsts, initial) if m == 0 else
+                     np.stack([entering_state(int(r), m) for r in group]))
             model_rows = [[models[g] for g in rows[r, m:]] for r in group]
             width = n_steps - m
-            for chunk in iter_continuation(model_rows, accuracy, start, workers=workers,
-                                           chunk_size=chunk_size, extensions=extensions):
-                rl, k = np.divmod(chunk.indices, width)
-                stored(rows[group[rl], m + k], chunk.result)
+            for idx, part in ex.rows(model_rows, accuracy, start, extensions):
+                rl, k = np.divmod(np.asarray(idx), width)
+                stored(rows[group[rl], m + k], part)
     result = store.result()
     if continuation_axis is not None:
         result.continuation = f"{list(store.coords)[continuation_axis]} {direction}"
-    info = {"points": store.n, "already_done": already, "computed": computed,
-            "file_state": file_state}
+    info["computed"] = computed
     return result, info
 
 

@@ -481,6 +481,54 @@ def first_phi_level(phi0):
     return np.pi * (np.ceil(phi0 / np.pi) - 1.0)
 
 
+# --- early stopping: the section return map has settled on a cycle -----------------
+#: longest period p (in section crossings) the settle test tries (= observables'
+#: MAX_LOCK_PERIOD)
+SETTLE_MAX_PERIOD = 12
+#: consecutive returns that must repeat for the orbit to count as settled
+SETTLE_REPEATS = 3
+#: fewest measured crossings of the settled section before the measurement may stop
+#: (frequencies come from a line fit to the crossing times)
+SETTLE_MIN_SECTIONS = 8
+#: ring of the last section values kept per section (≥ SETTLE_MAX_PERIOD + SETTLE_REPEATS)
+SETTLE_RING = 16
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _ring_push(ring, count, value):
+    ring[count % SETTLE_RING] = value
+    return count + 1
+
+
+@numba.njit(cache=True, error_model="numpy")
+def settled(ring, count, tol):
+    """|q| when the last SETTLE_REPEATS returns of a section map repeat with some period
+    p ≤ SETTLE_MAX_PERIOD: |x_n − x_{n−p} + qπ| < tol (rad) for one integer q, i.e. the
+    orbit lies on a p-cycle of the map to within ``tol`` (a TB or TT cycle has q = 0 on
+    the bounded angle, a p:q locked cycle q ≥ 1 on the rotating one); −1 when it does not.
+    ring: the last values (see _ring_push), count: how many were pushed."""
+    for period in range(1, SETTLE_MAX_PERIOD + 1):
+        if count < period + SETTLE_REPEATS:
+            return -1
+        ok = True
+        q0 = 0.0
+        for r in range(SETTLE_REPEATS):
+            n = count - 1 - r
+            d = ring[n % SETTLE_RING] - ring[(n - period) % SETTLE_RING]
+            q = np.floor(-d / np.pi + 0.5)
+            if r == 0:
+                q0 = q
+            elif q != q0:
+                ok = False
+                break
+            if abs(d + q0 * np.pi) >= tol:
+                ok = False
+                break
+        if ok:
+            return int(abs(q0))
+    return -1
+
+
 @numba.njit(cache=True, error_model="numpy", inline="always")
 def _step_to(method, model, p, t, target, h, h_max, rtol, atol, K, V, jac, lu, y, f, ynew,
              fnew, counters):
@@ -506,7 +554,7 @@ def _step_to(method, model, p, t, target, h, h_max, rtol, atol, K, V, jac, lu, y
 # --- drivers -------------------------------------------------------------------------
 @numba.njit(cache=True, error_model="numpy")
 def integrate_observed(model, p, y0, t_transient, t_measure, method, h_init, rtol, atol,
-                       h_max, max_steps, stop_sections, events, summary, y_final):
+                       h_max, max_steps, stop_sections, settle_tol, events, summary, y_final):
     """Integrate from y0 over t̃ ∈ [0, t_transient + t_measure]; observe after the transient.
 
     Parameters
@@ -518,6 +566,13 @@ def integrate_observed(model, p, y0, t_transient, t_measure, method, h_init, rto
         adaptive methods; h_max : largest step; max_steps : cap on accepted steps
     stop_sections : stop the measurement once this many θ- or φ-sections were crossed
         (0 = never); frequencies are then taken from the crossing times
+    settle_tol : early stopping (0 = off). The value of φ at every θ-section crossing and
+        of θ at every φ-section crossing is kept; once either return map repeats to within
+        settle_tol rad (:func:`settled`: the orbit is on a TT, TB or p:q cycle), the
+        transient ends there, and the measurement ends as soon as it has seen the cycle
+        repeat again with at least SETTLE_MIN_SECTIONS crossings of that section. An orbit
+        that is not on a cycle (intermittent, quasi-periodic) never settles and runs the
+        full length.
     events : (cap, 5) output buffer [t, θ, φ, α13, kind] (see EV_*); summary : (N_SUMMARY,)
         output (see S_*); y_final : (3,) output state
     """
@@ -553,6 +608,13 @@ def integrate_observed(model, p, y0, t_transient, t_measure, method, h_init, rto
         summary[S_THETA_START + j] = y[j]
     t_meas_start = 0.0
     steps = 0
+    # returns of the two sections (φ at θ-crossings, θ at φ-crossings) for early stopping
+    early = settle_tol > 0.0
+    ring_theta = np.empty(SETTLE_RING)
+    ring_phi = np.empty(SETTLE_RING)
+    n_ring_theta = 0
+    n_ring_phi = 0
+    settled_now = False
     while t < t_end:
         if steps >= max_steps:
             status = STATUS_MAX_STEPS
@@ -575,6 +637,14 @@ def integrate_observed(model, p, y0, t_transient, t_measure, method, h_init, rto
                 n_events = _record(events, n_events, cap, t + tau, out, EV_THETA_SECTION)
                 n_theta += 1
                 theta_level -= np.pi
+                if early:
+                    n_ring_theta = _ring_push(ring_theta, n_ring_theta, out[1])
+                    if n_theta >= SETTLE_MIN_SECTIONS:
+                        # a locked cycle (φ rotates too) stops once φ has crossed often
+                        # enough for the regime test (two crossings) and its frequency
+                        q = settled(ring_theta, n_ring_theta, settle_tol)
+                        if q == 0 or (q > 0 and n_phi >= 3):
+                            settled_now = True
             while ynew[1] < phi_level:
                 tau = _locate_level(method, model, p, y, f, ynew, h_taken, 1, phi_level,
                                     K, V, jac, lu, out, fout)
@@ -582,6 +652,12 @@ def integrate_observed(model, p, y0, t_transient, t_measure, method, h_init, rto
                 n_events = _record(events, n_events, cap, t + tau, out, EV_PHI_SECTION)
                 n_phi += 1
                 phi_level -= np.pi
+                if early:
+                    n_ring_phi = _ring_push(ring_phi, n_ring_phi, out[0])
+                    # only a TT cycle stops here: a locked one (q ≥ 1) stops on the
+                    # θ-section map, the return map its classification reads
+                    if n_phi >= SETTLE_MIN_SECTIONS and settled(ring_phi, n_ring_phi, settle_tol) == 0:
+                        settled_now = True
             for c in range(3):
                 rising = f[c] > 0.0 and fnew[c] <= 0.0
                 falling = f[c] < 0.0 and fnew[c] >= 0.0
@@ -599,21 +675,40 @@ def integrate_observed(model, p, y0, t_transient, t_measure, method, h_init, rto
                 hi[j] = max(hi[j], ynew[j])
         else:
             while ynew[0] < theta_level:
+                if early:
+                    _locate_level(method, model, p, y, f, ynew, h_taken, 0, theta_level,
+                                  K, V, jac, lu, out, fout)
+                    n_ring_theta = _ring_push(ring_theta, n_ring_theta, out[1])
+                    if settled(ring_theta, n_ring_theta, settle_tol) >= 0:
+                        settled_now = True
                 theta_level -= np.pi
             while ynew[1] < phi_level:
+                if early:
+                    _locate_level(method, model, p, y, f, ynew, h_taken, 1, phi_level,
+                                  K, V, jac, lu, out, fout)
+                    n_ring_phi = _ring_push(ring_phi, n_ring_phi, out[0])
+                    if settled(ring_phi, n_ring_phi, settle_tol) >= 0:
+                        settled_now = True
                 phi_level -= np.pi
         t = t_new
         for j in range(3):
             y[j] = ynew[j]
             f[j] = fnew[j]
-        if not measuring and t >= t_transient:
+        if not measuring and (t >= t_transient or settled_now):
+            # the transient ends at its time or as soon as the orbit is on a cycle; the
+            # measurement then needs the cycle to repeat in crossings of its own
             measuring = True
+            settled_now = False
+            n_ring_theta = 0
+            n_ring_phi = 0
             t_meas_start = t
             for j in range(3):
                 lo[j] = y[j]
                 hi[j] = y[j]
                 summary[S_THETA_START + j] = y[j]
         if measuring and stop_sections > 0 and (n_theta >= stop_sections or n_phi >= stop_sections):
+            break
+        if measuring and settled_now:
             break
     duration = t - t_meas_start
     for j in range(3):

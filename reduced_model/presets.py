@@ -27,6 +27,16 @@ peak, rad); ``window_edges`` absolute error of each 1:1 window edge (U_e);
 a run that settles on its limit cycle within the transient (not at a saddle-node, where
 convergence is arbitrarily slow: lengthen t_transient there).
 
+Sweeps stop early (``settle_tol``, rad: :attr:`reduced_model.simulate.Accuracy.settle_tol`)
+once a point's section return map repeats to this tolerance: a TT, TB or locked point
+then ends its transient and its measurement after a few cycles, an intermittent one runs
+its full length. The values keep every label of the 50 × 50 fixed-shape map
+(1 : 0.25 : 1, F0, U_e 0.6–1 × η_eff* 0.1–5) that the same preset gives without early
+stopping, at 1/2 (standard) to 1/3.6 (precise) of the time; 1e-6 changed 13 labels of
+2500 at standard, 1e-8 three (benchmarks/bench_sweeps.py, docs/accuracy.md). Single runs
+(``classify``, scenes' trajectories) do not stop early: their stated f_rot errors are
+for the full measurement.
+
 Measured cost (``COST``, seconds on a 2-core Xeon, load ≈ 1, after compilation): one
 classify() of the fixed shape and of the deformable cell, one 1:1 window search and both
 transitions of the benchmark cases.
@@ -44,15 +54,15 @@ PRESETS = {
     "fast": {"accuracy": {"rtol": 1e-6, "atol": 1e-8, "t_transient": 300.0,
                           "t_measure": 2000.0, "stop_sections": 20},
              "map": {"rtol": 1e-7, "atol": 1e-9, "n_grid": 8},
-             "transition_tol": 1e-4, "lock_tol": 1e-4},
+             "transition_tol": 1e-4, "lock_tol": 1e-4, "settle_tol": 1e-8},
     "standard": {"accuracy": {"rtol": 1e-9, "atol": 1e-11, "t_transient": 300.0,
                               "t_measure": 3000.0, "stop_sections": 60},
                  "map": {"rtol": 1e-9, "atol": 1e-11, "n_grid": 16},
-                 "transition_tol": 1e-6, "lock_tol": 1e-6},
+                 "transition_tol": 1e-6, "lock_tol": 1e-6, "settle_tol": 1e-9},
     "precise": {"accuracy": {"rtol": 1e-11, "atol": 1e-13, "t_transient": 1000.0,
                              "t_measure": 20000.0, "stop_sections": 200, "max_events": 50000},
                 "map": {"rtol": 1e-11, "atol": 1e-13, "n_grid": 16},
-                "transition_tol": 1e-8, "lock_tol": 1e-8},
+                "transition_tol": 1e-8, "lock_tol": 1e-8, "settle_tol": 1e-11},
 }
 
 #: the errors each preset is stated (and tested) to meet; see the module docstring
@@ -89,7 +99,7 @@ COST = {
 def preset(name: str) -> dict:
     """The preset ``name`` as a pipeline.scenes.ACCURACY_PRESETS entry (a copy):
     {"accuracy": Accuracy kwargs, "map": MapSettings kwargs, "transition_tol" (γ̇*),
-    "lock_tol" (U_e)}."""
+    "lock_tol" (U_e), "settle_tol" (rad, the early stopping of sweeps)}."""
     if name not in PRESETS:
         raise ValueError(f"accuracy preset must be one of {', '.join(PRESET_NAMES)}; "
                          f"got {name!r}")
@@ -99,6 +109,12 @@ def preset(name: str) -> dict:
 def accuracy_preset(name: str) -> Accuracy:
     """The integration settings of preset ``name`` (times in 1/γ̇)."""
     return Accuracy(**preset(name)["accuracy"])
+
+
+def sweep_accuracy_preset(name: str) -> Accuracy:
+    """The integration settings sweeps use at preset ``name``: the preset's, with early
+    stopping at its ``settle_tol``."""
+    return accuracy_preset(name).but(settle_tol=preset(name)["settle_tol"])
 
 
 def map_settings_preset(name: str) -> MapSettings:

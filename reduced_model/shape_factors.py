@@ -43,6 +43,7 @@ with NumPy rules; scalars in give 0-d arrays out.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -519,6 +520,15 @@ def critical_viscosity(f1, f2, axis_ratio):
     return 1.0 + (axis_ratio / f1 - 1.0) / f2
 
 
+@functools.lru_cache(maxsize=4096)
+def _shape_integrals_scalar(q2: float, q3: float) -> tuple:
+    """(g, f2, f3, area, volume, R0) of one shape given a2/a1, a3/a1 (lengths in a1):
+    the quadratures of ``ellipsoid_factors``, cached per shape."""
+    g, f2 = _g_f2_from_ratios(np.array([q2]), np.array([q3]))
+    f3, area, volume, r0 = _f3_from_ratios(np.array([q2]), np.array([q3]))
+    return tuple(float(v[0]) for v in (g, f2, f3, area, volume, r0))
+
+
 def ellipsoid_factors(a1, a2, a3, eta_eff=1.0) -> ShapeFactors:
     """Keller–Skalak factors (spec 1.1) of the ellipsoid(s) with semi-axes a1 > a2, a3.
 
@@ -557,8 +567,12 @@ def ellipsoid_factors(a1, a2, a3, eta_eff=1.0) -> ShapeFactors:
     f0 = 2.0 * q2 / (1.0 + q2 * q2)
     f1 = ((r1 - r2) / r1) * (1.0 + q2) / (2.0 * q2)
 
-    g, f2 = _g_f2_from_ratios(q2, q3)
-    f3, area, volume_scaled, r0_scaled = _f3_from_ratios(q2, q3)
+    if q2.size == 1:  # one shape: memoised (a regime map builds the same shape many times)
+        g, f2, f3, area, volume_scaled, r0_scaled = (
+            np.array([v]) for v in _shape_integrals_scalar(float(q2[0]), float(q3[0])))
+    else:
+        g, f2 = _g_f2_from_ratios(q2, q3)
+        f3, area, volume_scaled, r0_scaled = _f3_from_ratios(q2, q3)
 
     c0 = 3.0 * f2 / (8.0 * np.pi * f1)
     eta_flat = eta.ravel()

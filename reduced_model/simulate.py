@@ -34,6 +34,10 @@ class Accuracy:
     ``rtol``/``atol``: adaptive tolerances (angles controlled absolutely at scale π);
     ``t_transient``/``t_measure``: transient discarded and longest measurement, 1/γ̇;
     ``stop_sections``: stop measuring after this many θ- or φ-section crossings (0: never);
+    ``settle_tol``: early stopping (rad; 0: off): the transient ends, and the measurement
+    ends after SETTLE_MIN_SECTIONS crossings, once a section return map repeats to this
+    tolerance (the orbit is on a TT, TB or locked cycle; see
+    :func:`reduced_model.integrators.settled`). Intermittent orbits never settle;
     ``max_steps``: cap on accepted steps; ``max_events``: event buffer size.
     """
 
@@ -45,6 +49,7 @@ class Accuracy:
     t_transient: float = 300.0
     t_measure: float = 3000.0
     stop_sections: int = 60
+    settle_tol: float = 0.0
     max_steps: int = 20_000_000
     max_events: int = 20_000
 
@@ -55,6 +60,7 @@ class Accuracy:
             require_finite(name, getattr(self, name), positive=True)
         for name in ("t_transient", "t_measure"):
             require_finite(name, getattr(self, name), nonnegative=True)
+        require_finite("settle_tol", self.settle_tol, nonnegative=True)
         if int(self.stop_sections) < 0:
             raise ValueError(f"stop_sections must be >= 0; got {self.stop_sections}")
 
@@ -152,7 +158,7 @@ def run(model, accuracy: Accuracy = Accuracy(), initial=None) -> Run:
                             float(accuracy.t_measure), method, float(accuracy.dt),
                             float(accuracy.rtol), float(accuracy.atol), float(accuracy.h_max),
                             int(accuracy.max_steps), int(accuracy.stop_sections),
-                            events, summary, y_final)
+                            float(accuracy.settle_tol), events, summary, y_final)
     n = min(int(summary[_int.S_N_EVENTS]), events.shape[0])
     return Run(model, accuracy, method, rate, y0, y_final, events[:n].copy(), summary)
 

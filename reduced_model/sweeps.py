@@ -59,7 +59,8 @@ CACHE_KERNELS = True
 # --- compiled kernel ------------------------------------------------------------------
 @numba.njit(parallel=True, cache=CACHE_KERNELS)
 def observe_points_with(model_code, params, y0, methods, t_transient, t_measure, h_init, rtol,
-                        atol, h_max, max_steps, stop_sections, events, summaries, y_final):
+                        atol, h_max, max_steps, stop_sections, settle_tol, events, summaries,
+                        y_final):
     """:func:`integrators.integrate_observed_with` for n points in parallel.
 
     model_code : the model's compile-time tag (:func:`reduced_model.rhs.model_tag`); params (n, n_params); y0 (n, 3);
@@ -69,7 +70,8 @@ def observe_points_with(model_code, params, y0, methods, t_transient, t_measure,
     for i in numba.prange(params.shape[0]):
         _int.integrate_observed(model_code, params[i], y0[i], t_transient, t_measure,
                                      methods[i], h_init, rtol, atol, h_max, max_steps,
-                                     stop_sections, events[i], summaries[i], y_final[i])
+                                     stop_sections, settle_tol, events[i], summaries[i],
+                                     y_final[i])
 
 
 def wrap_angles(y: np.ndarray) -> np.ndarray:
@@ -91,8 +93,10 @@ class SweepResult:
     locked); f_theta, f_phi (per γ̇) and their stderrs; rotation_number (f_θ/f_φ) and its
     stderr; theta_rotations, phi_rotations : section crossings counted; swinging :
     dict of arrays (SWINGING_KEYS); y_final : shape + (3,); status : integrator status;
-    shear_rate : γ̇* of each point (NaN for U_e models); coords : grid axes by name (for
-    grid sweeps); seconds : wall time.
+    shear_rate : γ̇* of each point (NaN for U_e models); inferred : True where an adaptive
+    sweep did not compute the point but took its regime and ratio from the settled cell
+    around it (:mod:`reduced_model.adaptive`; its other fields are NaN, status −1);
+    coords : grid axes by name (for grid sweeps); seconds : wall time.
     """
 
     shape: tuple
@@ -116,6 +120,7 @@ class SweepResult:
     y_final: np.ndarray
     status: np.ndarray
     shear_rate: np.ndarray
+    inferred: np.ndarray
     coords: dict = field(default_factory=dict)
     continuation: str | None = None
     seconds: float = 0.0
@@ -131,11 +136,12 @@ class SweepResult:
                    **{k: np.zeros(shape, dtype=np.int64) for k in _INT_FIELDS},
                    swinging={k: nan() for k in SWINGING_KEYS},
                    y_final=np.full(shape + (3,), np.nan),
-                   status=np.full(shape, -1, dtype=np.int8), shear_rate=nan())
+                   status=np.full(shape, -1, dtype=np.int8), shear_rate=nan(),
+                   inferred=np.zeros(shape, dtype=bool))
 
     def arrays(self):
         for name in ("regime", "ratio_p", "ratio_q", *_FLOAT_FIELDS, *_SECTION_FIELDS,
-                     *_INT_FIELDS, "y_final", "status", "shear_rate"):
+                     *_INT_FIELDS, "y_final", "status", "shear_rate", "inferred"):
             yield name, getattr(self, name)
         for k, v in self.swinging.items():
             yield "swinging/" + k, v
@@ -154,6 +160,13 @@ class SweepResult:
         out.set_flat(np.arange(int(np.prod(shape))), self)
         out.coords, out.continuation, out.seconds = self.coords, self.continuation, self.seconds
         return out
+
+    def labels(self) -> np.ndarray:
+        """Integer label per point (regime and p:q; :func:`reduced_model.adaptive.labels_of`),
+        adaptive.NOT_COMPUTED where the point was neither computed nor inferred."""
+        from reduced_model.adaptive import NOT_COMPUTED, labels_of
+        lab = labels_of(self.regime, self.ratio_p, self.ratio_q)
+        return np.where((self.status < 0) & ~self.inferred, NOT_COMPUTED, lab)
 
     @property
     def regime_names(self) -> np.ndarray:
@@ -265,7 +278,8 @@ def _run_points(models, code, y0, accuracy: Accuracy):
     observe_points_with(model_tag(code), params, np.ascontiguousarray(y0, dtype=float), methods,
                    float(accuracy.t_transient), float(accuracy.t_measure), float(accuracy.dt),
                    float(accuracy.rtol), float(accuracy.atol), float(accuracy.h_max),
-                   int(accuracy.max_steps), int(accuracy.stop_sections), events, summaries,
+                   int(accuracy.max_steps), int(accuracy.stop_sections),
+                   float(accuracy.settle_tol), events, summaries,
                    y_final)
     runs = []
     for i, m in enumerate(models):
@@ -336,7 +350,7 @@ def iter_sweep(models: Sequence, accuracy: Accuracy = Accuracy(), initial=None, 
     if not models:
         return
     code = _model_code(models)
-    y0 = _initial_states(models, initial)
+    y0 = initial_states(models, initial)
     with _Workers(workers) as w:
         size = int(chunk_size) if chunk_size else default_chunk_size(accuracy, w.workers)
         if size < 1:
@@ -348,7 +362,9 @@ def iter_sweep(models: Sequence, accuracy: Accuracy = Accuracy(), initial=None, 
             yield SweepChunk(np.arange(start, stop), part, stop, len(models))
 
 
-def _initial_states(models, initial) -> np.ndarray:
+def initial_states(models, initial) -> np.ndarray:
+    """(n, 3) initial states of ``models`` from ``initial``: one (θ, φ[, α13]) for all,
+    an (n, 2|3) array, or None (zeros)."""
     n = len(models)
     if initial is None or np.ndim(initial) == 1:
         y = initial_state(models[0], initial)
@@ -389,7 +405,7 @@ def iter_continuation(model_rows: Sequence[Sequence], accuracy: Accuracy = Accur
     if any(len(r) != n_steps for r in rows):
         raise ValueError("model_rows must all have the same length")
     code = _model_code([m for r in rows for m in r])
-    state = _initial_states([r[0] for r in rows], initial)
+    state = initial_states([r[0] for r in rows], initial)
     total = len(rows) * n_steps
     done = 0
     with _Workers(workers) as w:
@@ -406,14 +422,35 @@ def iter_continuation(model_rows: Sequence[Sequence], accuracy: Accuracy = Accur
                 yield SweepChunk(np.arange(start, stop) * n_steps + k, part, done, total)
 
 
+def adaptive_fill(result: SweepResult, plan, compute) -> list[int]:
+    """Run an adaptive plan on ``result`` (shape plan.shape): ``compute(flat_indices)``
+    stores those points into ``result`` and returns their labels; points already in
+    ``result`` (status ≥ 0) count as computed. Afterwards the points of settled cells get
+    their regime and ratio and ``inferred`` True. Returns the points computed per level."""
+    from reduced_model.adaptive import decode_labels, run_adaptive
+    labels, inferred, counts = run_adaptive(plan, compute, result.labels())
+    regime, p, q = decode_labels(labels)
+    mask = inferred.reshape(result.shape)
+    result.regime[mask], result.ratio_p[mask], result.ratio_q[mask] = regime.reshape(result.shape)[mask], \
+        p.reshape(result.shape)[mask], q.reshape(result.shape)[mask]
+    result.inferred |= mask
+    return counts
+
+
 # --- grids ----------------------------------------------------------------------------
 def grid_sweep(factory: Callable[..., object], axes: dict, accuracy: Accuracy = Accuracy(),
                initial=None, *, continuation: str | None = None, direction: str = "up",
                workers: int | None = None, chunk_size: int | None = None,
-               extensions: int = 3,
+               extensions: int = 3, adaptive: bool = False,
+               coarse_points: int | None = None,
                on_chunk: Callable[[SweepChunk], None] | None = None) -> SweepResult:
     """Classify ``factory(**point)`` on the product grid of ``axes`` ({name: values}, in
     order; result shape = lengths of the axes).
+
+    adaptive : compute a coarse grid and refine only cells whose corners differ
+    (:mod:`reduced_model.adaptive`; ``coarse_points`` per axis, default
+    adaptive.DEFAULT_COARSE_POINTS); points not computed get their regime from the settled
+    cell around them and ``inferred`` True. Not with continuation.
 
     continuation : None, or the name of the axis along which each point starts from the
     previous one's final state; direction 'up' follows that axis's values in the order
@@ -438,7 +475,23 @@ def grid_sweep(factory: Callable[..., object], axes: dict, accuracy: Accuracy = 
     def model_at(idx):
         return factory(**{n: float(v[i]) for n, v, i in zip(names, values, idx)})
 
-    if continuation is None:
+    if adaptive:
+        if continuation is not None:
+            raise ValueError("adaptive sampling needs independent points: use continuation=None")
+        from reduced_model.adaptive import DEFAULT_COARSE_POINTS, AdaptivePlan
+        plan = AdaptivePlan(shape, coarse_points or DEFAULT_COARSE_POINTS)
+
+        def compute(todo):
+            pts = [model_at(np.unravel_index(i, shape)) for i in todo]
+            for chunk in iter_sweep(pts, accuracy, initial, workers=workers,
+                                    chunk_size=chunk_size, extensions=extensions):
+                out.set_flat(todo[chunk.indices], chunk.result)
+                if on_chunk is not None:
+                    on_chunk(SweepChunk(todo[chunk.indices], chunk.result, chunk.done, chunk.total))
+            return out.labels().reshape(-1)[todo]
+
+        adaptive_fill(out, plan, compute)
+    elif continuation is None:
         flat = [model_at(np.unravel_index(i, shape)) for i in range(grid_index.size)]
         for chunk in iter_sweep(flat, accuracy, initial, workers=workers, chunk_size=chunk_size,
                                 extensions=extensions):

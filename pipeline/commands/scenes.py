@@ -29,7 +29,7 @@ def _display_path(path) -> str:
 
 
 def run_scene(path, *, dry_run=False, force=(), resolution=None, progress=True,
-              cache=None, log=_log) -> dict:
+              cache=None, log=_log, scheduler=None) -> dict:
     """Load, plan and (unless dry_run) execute one scene; returns the result dict."""
     from pipeline.cache import Cache
     from pipeline.scenes import find_scene, load_scene, make_plan
@@ -48,7 +48,7 @@ def run_scene(path, *, dry_run=False, force=(), resolution=None, progress=True,
     if log:
         log(f"scene {scene.name}: model {plan.model} ({scene.model.detail}); "
             f"coefficients {plan.coefficients}")
-    run = execute(plan, cache, progress=progress, log=log)
+    run = execute(plan, cache, progress=progress, log=log, scheduler=scheduler)
     out["dry_run"] = False
     out["stages"] = run["stages"]
     out["outputs"] = [_display_path(p) for p in run["outputs"]]
@@ -109,7 +109,7 @@ def run_handler(args) -> dict | None:
             t1 = time.perf_counter()
             try:
                 res = run_scene(path, dry_run=args.dry_run, resolution=args.resolution,
-                                progress=not args.no_progress)
+                                progress=not args.no_progress, scheduler=args.scheduler)
                 items.append({"scene": scene.name, "ok": True, "seconds": round(time.perf_counter() - t1, 2),
                               "model": res["model"], "stages": res["stages"],
                               "outputs": res.get("outputs", [])})
@@ -132,7 +132,8 @@ def run_handler(args) -> dict | None:
     if args.include_calibration:
         raise ValueError("--include-calibration goes with --all")
     return run_scene(args.scene, dry_run=args.dry_run, force=force, resolution=args.resolution,
-                     progress=not args.no_progress, log=None if args.json else _log)
+                     progress=not args.no_progress, log=None if args.json else _log,
+                     scheduler=args.scheduler)
 
 
 def scenes_handler(args):
@@ -191,6 +192,10 @@ def register(sub) -> None:
     p.add_argument("--resolution", choices=["default", "full"], default=None,
                    help="override sweep.resolution (full: the larger grids)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the sweep points on the Dask cluster of this scheduler "
+                        "(e.g. tcp://host:8786; needs the 'distributed' extra); overrides "
+                        "the scene's sweep.scheduler. Results are identical to a local run")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=run_handler, printer=print_run)
 
