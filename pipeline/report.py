@@ -290,7 +290,18 @@ def theta_fraction(tree) -> np.ndarray:
     ft = np.asarray(tree["f_theta"], dtype=float)
     fp = np.asarray(tree["f_phi"], dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(ft + fp > 0, ft / (ft + fp), np.nan)
+        out = np.where(ft + fp > 0, ft / (ft + fp), np.nan)
+    if "inferred" in tree:
+        # points an adaptive sweep did not compute: the value follows from the regime
+        inferred = np.asarray(tree["inferred"], dtype=bool).reshape(out.shape)
+        regime = np.asarray(tree["regime"]).reshape(out.shape)
+        p = np.asarray(tree["ratio_p"], dtype=float).reshape(out.shape)
+        q = np.asarray(tree["ratio_q"], dtype=float).reshape(out.shape)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            by_label = np.select([regime == 0, regime == 1, (regime == 2) & (p + q > 0)],
+                                 [0.0, 1.0, p / (p + q)], np.nan)
+        out = np.where(inferred, by_label, out)
+    return out
 
 
 def _regime_scatter(ax, x, y, labels, annotate=True):

@@ -95,7 +95,8 @@ class SweepResult:
     dict of arrays (SWINGING_KEYS); y_final : shape + (3,); status : integrator status;
     shear_rate : γ̇* of each point (NaN for U_e models); inferred : True where an adaptive
     sweep did not compute the point but took its regime and ratio from the settled cell
-    around it (:mod:`reduced_model.adaptive`; its other fields are NaN, status −1);
+    around it (:mod:`reduced_model.adaptive`; its rotation number follows from the label —
+    0 in TT, p/q when locked — its other fields are NaN, status −1);
     coords : grid axes by name (for grid sweeps); seconds : wall time.
     """
 
@@ -434,6 +435,12 @@ def adaptive_fill(result: SweepResult, plan, compute) -> list[int]:
     result.regime[mask], result.ratio_p[mask], result.ratio_q[mask] = regime.reshape(result.shape)[mask], \
         p.reshape(result.shape)[mask], q.reshape(result.shape)[mask]
     result.inferred |= mask
+    # the rotation number is fixed by the label: 0 in TT, p/q when locked (TB: NaN, as a
+    # computed TB point has f_φ = 0); the other observables of inferred points stay NaN
+    rho = result.rotation_number
+    rho[mask & (result.regime == REGIME_CODES["TT"])] = 0.0
+    locked = mask & (result.regime == REGIME_CODES["locked"]) & (result.ratio_q > 0)
+    rho[locked] = result.ratio_p[locked] / result.ratio_q[locked]
     return counts
 
 

@@ -195,3 +195,34 @@ def test_find_line_handles_inline_tables_and_headers():
     assert find_line(text, "sweep.x.start") == 3
     assert find_line(text, "model.eta_in") == 5
     assert find_line(text, "model") == 4
+
+
+def test_sweep_speed_keys(tmp_path):
+    # adaptive refines a phase diagram's boundaries; a staircase needs every point
+    msg = error_of(tmp_path, GOOD.replace("[sweep.x]", "[sweep]\nadaptive = true\n\n[sweep.x]"))
+    assert "sweep.adaptive" in msg and "phase_diagram" in msg and "line 11" in msg
+    msg = error_of(tmp_path, GOOD.replace("[sweep.x]", "[sweep]\nbatch_size = 0\n\n[sweep.x]"))
+    assert "sweep.batch_size" in msg and ">= 1" in msg
+    msg = error_of(tmp_path, GOOD.replace("[sweep.x]", "[sweep]\nearly_stop = 1\n\n[sweep.x]"))
+    assert "sweep.early_stop" in msg
+    msg = error_of(tmp_path, GOOD.replace("[sweep.x]", "[accuracy]\nsettle_tol = -1\n\n[sweep.x]"))
+    assert "accuracy.settle_tol" in msg
+    scene = load_scene(write(tmp_path, GOOD.replace(
+        "[sweep.x]", "[sweep]\nearly_stop = false\nscheduler = \"tcp://10.0.0.1:8786\"\n\n[sweep.x]")))
+    assert scene.sweep_options["scheduler"] == "tcp://10.0.0.1:8786"
+    assert scene.sweep_options["early_stop"] is False
+
+
+def test_early_stop_and_adaptive_enter_the_stage_key_but_the_scheduler_does_not(tmp_path):
+    from pipeline.cache import Cache
+    from pipeline.scenes import make_plan
+    cache = Cache(tmp_path / "cache")
+
+    def key(text):
+        plan = make_plan(load_scene(write(tmp_path, text)), cache)
+        return plan.stage("sweep").key
+
+    base = key(GOOD)
+    assert key(GOOD.replace("[sweep.x]", "[sweep]\nearly_stop = false\n\n[sweep.x]")) != base
+    assert key(GOOD.replace("[sweep.x]", "[sweep]\nscheduler = \"tcp://h:1\"\nbatch_size = 3\n\n[sweep.x]")) == base
+    assert key(GOOD.replace("[sweep.x]", "[accuracy]\nsettle_tol = 1e-7\n\n[sweep.x]")) != base
