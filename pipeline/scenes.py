@@ -62,7 +62,7 @@ from reduced_model.presets import ACCURACY_PRESETS  # noqa: E402
 
 ACCURACY_KEYS = ("preset", "method", "dt", "rtol", "atol", "h_max", "t_transient",
                  "t_measure", "stop_sections", "max_events", "max_steps", "extensions",
-                 "n_grid", "settle_tol")
+                 "n_grid", "settle_tol", "frequency_rtol")
 METHODS = ("auto", "rk4", "dopri5", "dop853", "rosenbrock")
 DEFAULT_AXES = (1.0, 0.25, 1.0)
 
@@ -450,7 +450,7 @@ def load_scene(path, resolution: str | None = None) -> Scene:
             acc[key] = v
             if key in ("rtol", "atol", "h_max"):
                 mapset[key] = v
-    for key in ("t_transient", "t_measure"):
+    for key in ("t_transient", "t_measure", "frequency_rtol"):
         v = c.number(acc_t, key, "accuracy", None, ge=0.0)
         if v is not None:
             acc[key] = v

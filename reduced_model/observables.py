@@ -260,22 +260,57 @@ def near_rational(rho: float, max_period: int = MAX_LOCK_PERIOD, rel_tol: float 
     return None
 
 
+def _frequency_rel_stderr(c: Classification) -> float:
+    """Largest relative standard error of the rotating angles' frequencies (inf when a
+    rotating angle has too few crossings for one)."""
+    worst = 0.0
+    for f, se in ((c.f_theta, c.f_theta_stderr), (c.f_phi, c.f_phi_stderr)):
+        if f > 0:
+            worst = max(worst, se / f if math.isfinite(se) else math.inf)
+    return worst
+
+
+def next_run(c: Classification, accuracy: Accuracy) -> Accuracy | None:
+    """The settings of a point's next run from its final state, or None when it is done
+    (the rule :func:`classify` and the sweeps share). Only intermittent runs go on:
+
+    - rotation number within 0.2 % of a ratio p/q (p ≤ 12): it may still be approaching
+      the locked cycle (multiplier close to 1): a transient four times longer (else none:
+      the run continues from its final state, already past its transient);
+    - with ``accuracy.frequency_rtol`` > 0, a frequency whose standard error exceeds that
+      relative value: also a measurement four times longer (an intermittent orbit's mean
+      frequency converges like 1/T).
+    """
+    if c.regime != "intermittent":
+        return None
+    approaching = near_rational(c.rotation_number) is not None
+    imprecise = accuracy.frequency_rtol > 0 and _frequency_rel_stderr(c) > accuracy.frequency_rtol
+    if not (approaching or imprecise):
+        return None
+    nxt = accuracy.but(t_transient=max(4.0 * accuracy.t_transient, 100.0) if approaching else 0.0)
+    if imprecise:
+        sections = 4 * int(accuracy.stop_sections)
+        nxt = nxt.but(t_measure=4.0 * accuracy.t_measure, stop_sections=sections,
+                      max_events=max(int(accuracy.max_events), 8 * sections))
+    return nxt
+
+
 def classify(model, accuracy: Accuracy = Accuracy(), initial=None, extensions: int = 3) -> Classification:
     """Integrate ``model`` and classify its regime (spec 1.4).
 
-    Near a locking window the approach to the locked cycle is slow (its multiplier is
-    close to 1), so a run whose return map is not yet periodic although its rotation
-    number is within 0.2 % of a ratio p/q (p ≤ 12) is continued from its final state with
-    a transient four times longer, up to ``extensions`` times; the result says how long it
-    ran in all (``measured_time`` is the last measurement).
+    Runs that are not done (:func:`next_run`: an intermittent run near a ratio p/q, which
+    may still be approaching a locked cycle, or whose frequency is not yet known to
+    ``accuracy.frequency_rtol``) are continued from their final state, up to
+    ``extensions`` times; the result says how long it ran in all (``measured_time`` is
+    the last measurement).
     """
     last = run(model, accuracy, initial)
     result = classify_run(last)
     current = accuracy
     for _ in range(int(extensions)):
-        if result.regime != "intermittent" or near_rational(result.rotation_number) is None:
+        current = next_run(result, current)
+        if current is None:
             break
-        current = current.but(t_transient=max(4.0 * current.t_transient, 100.0))
         last = run(model, current, last.y_final)
         result = classify_run(last)
     return result

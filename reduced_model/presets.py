@@ -27,6 +27,12 @@ peak, rad); ``window_edges`` absolute error of each 1:1 window edge (U_e);
 a run that settles on its limit cycle within the transient (not at a saddle-node, where
 convergence is arbitrarily slow: lengthen t_transient there).
 
+Intermittent runs (no cycle: their mean frequencies converge only like 1/T) are measured
+again, four times longer, until the standard error of each frequency is below
+``frequency_rtol`` relative (1e-2, 1e-3, 1e-4), up to ``extensions`` times: the staircase's
+f_rot to 1e-3 at standard (measured against runs ten times longer than precise's: 8e-4
+at the worst intermittent point before this rule, benchmarks/bench_sweeps.py).
+
 Sweeps stop early (``settle_tol``, rad: :attr:`reduced_model.simulate.Accuracy.settle_tol`)
 once a point's section return map repeats to this tolerance: a TT, TB or locked point
 then ends its transient and its measurement after a few cycles, an intermittent one runs
@@ -52,15 +58,17 @@ PRESET_NAMES = ("fast", "standard", "precise")
 
 PRESETS = {
     "fast": {"accuracy": {"rtol": 1e-6, "atol": 1e-8, "t_transient": 300.0,
-                          "t_measure": 2000.0, "stop_sections": 20},
+                          "t_measure": 2000.0, "stop_sections": 20, "frequency_rtol": 1e-2},
              "map": {"rtol": 1e-7, "atol": 1e-9, "n_grid": 8},
              "transition_tol": 1e-4, "lock_tol": 1e-4, "settle_tol": 1e-8},
     "standard": {"accuracy": {"rtol": 1e-9, "atol": 1e-11, "t_transient": 300.0,
-                              "t_measure": 3000.0, "stop_sections": 60},
+                              "t_measure": 3000.0, "stop_sections": 60,
+                              "frequency_rtol": 1e-3},
                  "map": {"rtol": 1e-9, "atol": 1e-11, "n_grid": 16},
                  "transition_tol": 1e-6, "lock_tol": 1e-6, "settle_tol": 1e-9},
     "precise": {"accuracy": {"rtol": 1e-11, "atol": 1e-13, "t_transient": 1000.0,
-                             "t_measure": 20000.0, "stop_sections": 200, "max_events": 50000},
+                             "t_measure": 20000.0, "stop_sections": 200, "max_events": 50000,
+                             "frequency_rtol": 1e-4},
                 "map": {"rtol": 1e-11, "atol": 1e-13, "n_grid": 16},
                 "transition_tol": 1e-8, "lock_tol": 1e-8, "settle_tol": 1e-11},
 }

@@ -38,6 +38,9 @@ class Accuracy:
     ends after SETTLE_MIN_SECTIONS crossings, once a section return map repeats to this
     tolerance (the orbit is on a TT, TB or locked cycle; see
     :func:`reduced_model.integrators.settled`). Intermittent orbits never settle;
+    ``frequency_rtol``: an intermittent run whose frequency's standard error exceeds this
+    relative value is measured again, four times longer (0: never; see
+    :func:`reduced_model.observables.next_run`);
     ``max_steps``: cap on accepted steps; ``max_events``: event buffer size.
     """
 
@@ -50,6 +53,7 @@ class Accuracy:
     t_measure: float = 3000.0
     stop_sections: int = 60
     settle_tol: float = 0.0
+    frequency_rtol: float = 0.0
     max_steps: int = 20_000_000
     max_events: int = 20_000
 
@@ -61,6 +65,7 @@ class Accuracy:
         for name in ("t_transient", "t_measure"):
             require_finite(name, getattr(self, name), nonnegative=True)
         require_finite("settle_tol", self.settle_tol, nonnegative=True)
+        require_finite("frequency_rtol", self.frequency_rtol, nonnegative=True)
         if int(self.stop_sections) < 0:
             raise ValueError(f"stop_sections must be >= 0; got {self.stop_sections}")
 

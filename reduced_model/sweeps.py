@@ -36,7 +36,7 @@ import numpy as np
 from reduced_model import integrators as _int
 from reduced_model.rhs import model_tag
 from reduced_model.models import DeformableModel, FixedShapeModel, KSModel
-from reduced_model.observables import classify_run, near_rational
+from reduced_model.observables import classify_run, next_run
 from reduced_model.simulate import Accuracy, Run, initial_state, choose_method
 
 #: integer codes of the regimes in a SweepResult (−1: the integration failed)
@@ -305,30 +305,29 @@ def _classify_runs(runs, classifications=None) -> SweepResult:
     return res
 
 
-def _needs_extension(c) -> bool:
-    """The rule of :func:`observables.classify`: an intermittent run whose rotation number
-    is close to a ratio p/q may still be approaching a locked cycle."""
-    return c.regime == "intermittent" and near_rational(c.rotation_number) is not None
-
-
 def _classify_points(models, code, y0, accuracy: Accuracy, extensions: int):
     """Integrate and classify one chunk as :func:`observables.classify` does point by point:
-    runs that need it are continued from their final state with a transient four times
-    longer, up to ``extensions`` times (all such points of the chunk in parallel).
+    runs that are not done (:func:`observables.next_run`) are continued from their final
+    state, up to ``extensions`` times, all points that need the same settings in parallel.
     Returns (SweepResult of the chunk, list of final Runs)."""
     runs = _run_points(models, code, y0, accuracy)
     results = [classify_run(r) for r in runs]
-    current = accuracy
+    current = [accuracy] * len(models)
     for _ in range(int(extensions)):
-        todo = [i for i, c in enumerate(results) if _needs_extension(c)]
-        if not todo:
+        groups: dict = {}
+        for i, c in enumerate(results):
+            nxt = next_run(c, current[i])
+            if nxt is not None:
+                current[i] = nxt
+                groups.setdefault(nxt, []).append(i)
+        if not groups:
             break
-        current = current.but(t_transient=max(4.0 * current.t_transient, 100.0))
-        again = _run_points([models[i] for i in todo], code,
-                            np.stack([runs[i].y_final for i in todo]), current)
-        for i, r in zip(todo, again):
-            runs[i] = r
-            results[i] = classify_run(r)
+        for acc, todo in groups.items():
+            again = _run_points([models[i] for i in todo], code,
+                                np.stack([runs[i].y_final for i in todo]), acc)
+            for i, r in zip(todo, again):
+                runs[i] = r
+                results[i] = classify_run(r)
     return _classify_runs(runs, results), runs
 
 

@@ -93,3 +93,20 @@ def test_adaptive_map_equals_uniform_map():
     with pytest.raises(ValueError, match="adaptive sampling needs independent points"):
         sweeps.grid_sweep(lambda U_e: FixedShapeModel((1.0, 0.25, 1.0), U_e), {"U_e": U}, acc,
                           adaptive=True, continuation="U_e")
+
+
+@pytest.mark.parametrize("U_e", [0.35, 0.40])
+def test_intermittent_frequency_meets_frequency_rtol(U_e):
+    # held-out shape and barrier: an intermittent point's mean frequencies, measured until
+    # their standard errors are below 1e-3 (standard), against a run 100× longer
+    from reduced_model.observables import classify
+    model = FixedShapeModel(HELD_OUT_AXES, U_e, "F4", 4.0)
+    acc = accuracy_preset("standard")
+    c = classify(model, acc)
+    ref = classify(model, acc.but(frequency_rtol=0.0, t_measure=4.0e5, stop_sections=0,
+                                  max_events=2_000_000))
+    assert c.regime == ref.regime == "intermittent"
+    for f, se, f_ref in ((c.f_theta, c.f_theta_stderr, ref.f_theta),
+                         (c.f_phi, c.f_phi_stderr, ref.f_phi)):
+        assert se / f <= acc.frequency_rtol
+        assert abs(f / f_ref - 1.0) < acc.frequency_rtol
