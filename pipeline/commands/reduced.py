@@ -39,6 +39,9 @@ FLAG_OF = {"axes": "--axes", "eta_eff": "--eta-eff", "potential": "--potential",
 def add_accuracy_arguments(parser) -> None:
     """Integration settings shared by the dynamics commands."""
     g = parser.add_argument_group("accuracy")
+    g.add_argument("--preset", default="standard", choices=["fast", "standard", "precise"],
+                   help="accuracy preset (default standard; docs/accuracy.md states the error "
+                        "each meets); the flags below override it")
     g.add_argument("--method", default="auto",
                    choices=["auto", "rk4", "dopri5", "dop853", "rosenbrock"],
                    help="integrator (auto: DOP853, Rosenbrock where the α13 equation is stiff)")
@@ -54,7 +57,7 @@ def add_accuracy_arguments(parser) -> None:
 
 
 def accuracy_from_args(args):
-    from reduced_model.simulate import Accuracy
+    from reduced_model.presets import accuracy_preset
 
     changes = {"method": args.method}
     for dest, field in (("dt", "dt"), ("rtol", "rtol"), ("atol", "atol"),
@@ -63,7 +66,7 @@ def accuracy_from_args(args):
         value = getattr(args, dest, None)
         if value is not None:
             changes[field] = value
-    return Accuracy(**changes)
+    return accuracy_preset(getattr(args, "preset", None) or "standard").but(**changes)
 
 
 def build_model(args):

@@ -221,8 +221,8 @@ def sweep_handler(args) -> dict:
         values = np.geomspace(lo, hi, n)
     else:
         values = np.linspace(lo, hi, n)
-    from reduced_model.simulate import Accuracy
-    acc = Accuracy()
+    from reduced_model.presets import accuracy_preset, sweep_accuracy_preset
+    acc = accuracy_preset(args.preset) if args.no_early_stop else sweep_accuracy_preset(args.preset)
     if args.t_measure is not None:
         acc = acc.but(t_measure=_check_positive("--t-measure", args.t_measure))
     cont = None if args.continuation == "none" else name
@@ -305,6 +305,11 @@ def register(sub) -> None:
                    help="start each point from the previous one's final state")
     p.add_argument("--workers", type=_positive_int, default=None, help="threads (default all)")
     p.add_argument("--t-measure", dest="t_measure", type=finite_float, default=None,
-                   help="longest measurement, units 1/γ̇ (default 3000)")
+                   help="longest measurement, units 1/γ̇ (default: the preset's)")
+    p.add_argument("--preset", default="standard", choices=["fast", "standard", "precise"],
+                   help="accuracy preset (default standard, docs/accuracy.md)")
+    p.add_argument("--no-early-stop", action="store_true",
+                   help="run every point its full length (default: a point stops once its "
+                        "return map repeats to the preset's settle_tol)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=sweep_handler, printer=print_sweep)

@@ -85,3 +85,27 @@ def test_console_entry_point_runs_as_module():
     bad = subprocess.run([sys.executable, "-m", "pipeline", "classify", "--model", "ks"],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
+
+
+def test_classify_and_sweep_take_a_preset(capsys):
+    base = ["classify", "--model", "fixed", "--potential", "F0", "--axes", "1", "0.25", "1",
+            "--U-e", "0.70", "--json"]
+    f = {}
+    for preset in ("fast", "precise"):
+        code, out, _ = run_cli(capsys, *base, "--preset", preset)
+        assert code == 0
+        f[preset] = json.loads(out)["f_phi"]
+    # TT at U_e = 0.70: fast states f_rot to 1e-6 relative (docs/accuracy.md)
+    assert f["fast"] == pytest.approx(f["precise"], rel=1e-6)
+    line = ["sweep", "--model", "fixed", "--axes", "1", "0.25", "1", "--U-e", "0.7", "0.9", "6",
+            "--json"]
+    code, out, _ = run_cli(capsys, *line)
+    early = json.loads(out)
+    code2, out, _ = run_cli(capsys, *line, "--no-early-stop")
+    full = json.loads(out)
+    assert code == code2 == 0 and early["regime"] == full["regime"]
+    with pytest.raises(SystemExit) as stop:
+        main(line + ["--preset", "exact"])
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and "--preset" in err and "standard" in err
+    assert len(err.strip().splitlines()) == 1
