@@ -8,7 +8,10 @@ Dask path against local threads.
     .venv/bin/python benchmarks/bench_sweeps.py --quick    # smaller grids (~2 min)
     .venv/bin/python benchmarks/bench_sweeps.py --json results.json
 
-Every time is a wall time after compilation (each kernel is run once first), on all
+The maps run with ``sweep_accuracy_preset("standard", labels_only=True)`` (what the
+phase-diagram scenes use: intermittent points are not re-measured for their frequencies),
+the staircase with the full preset (its frequencies to 1e-3). Every time is a wall time
+after compilation (each kernel is run once first), on all
 numba threads; the machine and its load are printed before and after.
 
 Problems (issue 6): staircase over U_e 0.70–0.85, 2000 points (fixed shape 1 : 0.25 : 1,
@@ -115,8 +118,8 @@ def bench_staircase(quick):
 
 
 def bench_fixed_map(quick):
-    acc = sweep_accuracy_preset("standard")
-    acc_full = accuracy_preset("standard")
+    acc = sweep_accuracy_preset("standard", labels_only=True)
+    acc_full = accuracy_preset("standard").but(frequency_rtol=0.0)
     fixed_map(4, acc, True)  # compile
     sizes = (25, 50, 100) if quick else (25, 50, 100, 200)
     rows = []
@@ -151,21 +154,22 @@ def bench_fixed_map(quick):
           f"{slope(sizes, times_adaptive):.2f}, uniform {slope(n_uniform, times_uniform):.2f}")
     RESULTS["fixed_map_slopes"] = {"adaptive": slope(sizes, times_adaptive),
                                    "uniform": slope(n_uniform, times_uniform)}
-    # equal work: the uniform grid that costs what the finest adaptive map costs
-    n_big = sizes[-1]
-    ra, ta = fixed_map(n_big, acc, True)
-    n_eq = int(round(math.sqrt(int((~ra.inferred).sum()))))
-    ru_eq, tu_eq = fixed_map(n_eq, acc, False)
-    print(f"equal work: the adaptive {n_big} × {n_big} map computes as many points as a uniform "
-          f"{n_eq} × {n_eq} grid ({tu_eq:.2f} s against {ta:.2f} s): its boundaries are located "
-          f"to {1 / (n_big - 1):.4f} of each axis instead of {1 / (n_eq - 1):.4f}")
-    RESULTS["fixed_map_equal_work"] = {"n_adaptive": n_big, "n_uniform_equal_points": n_eq,
-                                       "uniform_s": tu_eq, "adaptive_s": ta}
+    # equal time: the uniform grid that costs what the finest adaptive map costs (uniform
+    # cost ∝ points: n_eq = n · sqrt(t_adaptive / t_uniform) at the largest n timed both ways)
+    n_both = n_uniform[-1]
+    t_a = times_adaptive[sizes.index(n_both)]
+    t_u = times_uniform[-1]
+    n_eq = int(round(n_both * math.sqrt(t_a / t_u)))
+    print(f"equal time: the adaptive {n_both} × {n_both} map ({t_a:.1f} s) costs what a uniform "
+          f"{n_eq} × {n_eq} grid costs; it locates boundaries to 1/{n_both - 1} of each axis "
+          f"instead of 1/{n_eq - 1}, and computes {RESULTS[f'fixed_map_{n_both}']['computed']} "
+          f"points where the uniform grid of its resolution computes {n_both * n_both}")
+    RESULTS["fixed_map_equal_time"] = {"n_adaptive": n_both, "n_uniform_equal_time": n_eq}
 
 
 def bench_deformable_map(quick):
-    acc = sweep_accuracy_preset("standard")
-    acc_full = accuracy_preset("standard")
+    acc = sweep_accuracy_preset("standard", labels_only=True)
+    acc_full = accuracy_preset("standard").but(frequency_rtol=0.0)
     deformable_map(3, acc, True)
     sizes = (20, 40) if quick else (25, 50, 100)
     rows = []
@@ -202,7 +206,7 @@ def bench_dask(quick):
         print("\n(dask.distributed not installed: the Dask comparison is skipped)")
         return
     from pipeline.executors import DaskExecutor, LocalExecutor
-    acc = sweep_accuracy_preset("standard")
+    acc = sweep_accuracy_preset("standard", labels_only=True)
     n = 40 if quick else 80
     U = np.linspace(0.6, 1.0, n)
     E = np.geomspace(0.1, 5.0, n)

@@ -454,6 +454,10 @@ def load_scene(path, resolution: str | None = None) -> Scene:
         v = c.number(acc_t, key, "accuracy", None, ge=0.0)
         if v is not None:
             acc[key] = v
+    if compute == "phase_diagram" and "frequency_rtol" not in acc_t:
+        # a regime map needs labels: intermittent points are not re-measured for their
+        # frequencies unless the scene asks (reduced_model.presets.sweep_accuracy_preset)
+        acc["frequency_rtol"] = 0.0
     for key, lo in (("stop_sections", 0), ("max_events", 100), ("max_steps", 1000)):
         v = c.integer(acc_t, key, "accuracy", None, ge=lo)
         if v is not None:

@@ -529,6 +529,17 @@ def settled(ring, count, tol):
     return -1
 
 
+@numba.njit(cache=True, error_model="numpy")
+def _transient_return(method, model, p, y, f, ynew, h, comp, level, K, V, jac, lu, out, fout,
+                      ring, n_ring, tol):
+    """During the transient: locate the crossing of section ``comp`` (0: θ, 1: φ) at
+    ``level`` in the step, push the other angle's value on ``ring`` and test it
+    (:func:`settled`). Returns (new ring count, settled's q or −1)."""
+    _locate_level(method, model, p, y, f, ynew, h, comp, level, K, V, jac, lu, out, fout)
+    n_ring = _ring_push(ring, n_ring, out[1 - comp])
+    return n_ring, settled(ring, n_ring, tol)
+
+
 @numba.njit(cache=True, error_model="numpy", inline="always")
 def _step_to(method, model, p, t, target, h, h_max, rtol, atol, K, V, jac, lu, y, f, ynew,
              fnew, counters):
@@ -676,19 +687,17 @@ def integrate_observed(model, p, y0, t_transient, t_measure, method, h_init, rto
         else:
             while ynew[0] < theta_level:
                 if early:
-                    _locate_level(method, model, p, y, f, ynew, h_taken, 0, theta_level,
-                                  K, V, jac, lu, out, fout)
-                    n_ring_theta = _ring_push(ring_theta, n_ring_theta, out[1])
-                    if settled(ring_theta, n_ring_theta, settle_tol) >= 0:
-                        settled_now = True
+                    n_ring_theta, q = _transient_return(method, model, p, y, f, ynew, h_taken, 0,
+                                                        theta_level, K, V, jac, lu, out, fout,
+                                                        ring_theta, n_ring_theta, settle_tol)
+                    settled_now = settled_now or q >= 0
                 theta_level -= np.pi
             while ynew[1] < phi_level:
                 if early:
-                    _locate_level(method, model, p, y, f, ynew, h_taken, 1, phi_level,
-                                  K, V, jac, lu, out, fout)
-                    n_ring_phi = _ring_push(ring_phi, n_ring_phi, out[0])
-                    if settled(ring_phi, n_ring_phi, settle_tol) >= 0:
-                        settled_now = True
+                    n_ring_phi, q = _transient_return(method, model, p, y, f, ynew, h_taken, 1,
+                                                      phi_level, K, V, jac, lu, out, fout,
+                                                      ring_phi, n_ring_phi, settle_tol)
+                    settled_now = settled_now or q >= 0
                 phi_level -= np.pi
         t = t_new
         for j in range(3):

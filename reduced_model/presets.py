@@ -119,10 +119,13 @@ def accuracy_preset(name: str) -> Accuracy:
     return Accuracy(**preset(name)["accuracy"])
 
 
-def sweep_accuracy_preset(name: str) -> Accuracy:
+def sweep_accuracy_preset(name: str, labels_only: bool = False) -> Accuracy:
     """The integration settings sweeps use at preset ``name``: the preset's, with early
-    stopping at its ``settle_tol``."""
-    return accuracy_preset(name).but(settle_tol=preset(name)["settle_tol"])
+    stopping at its ``settle_tol``. labels_only (regime maps): intermittent runs are not
+    re-measured for their frequencies (``frequency_rtol`` 0): a map needs the regime, and
+    those re-measurements cost a deformable map 1.5× its time (benchmarks/bench_sweeps.py)."""
+    acc = accuracy_preset(name).but(settle_tol=preset(name)["settle_tol"])
+    return acc.but(frequency_rtol=0.0) if labels_only else acc
 
 
 def map_settings_preset(name: str) -> MapSettings:
