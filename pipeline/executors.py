@@ -132,7 +132,14 @@ class DaskExecutor:
             futures[fut] = idx
         try:
             for fut in as_completed(list(futures)):
-                yield futures[fut], fut.result()
+                try:
+                    part = fut.result()
+                except Exception as exc:  # raised on a worker: say where, in one line
+                    reason = str(exc).splitlines()[0] if str(exc) else ""
+                    raise ValueError(f"scheduler={self.address!r}: a sweep task failed on a "
+                                     f"worker ({type(exc).__name__}: {reason}); every worker "
+                                     f"needs this version of rbcshear installed") from exc
+                yield futures[fut], part
         finally:
             for fut in futures:
                 fut.cancel()

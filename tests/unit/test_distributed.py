@@ -147,3 +147,10 @@ def test_unreachable_scheduler_is_one_clear_error():
         ex.client()
     with pytest.raises(ValueError, match="batch_size must be >= 1"):
         DaskExecutor("tcp://127.0.0.1:9", batch_size=0)
+
+
+def test_a_failing_task_is_one_clear_error(client):
+    # a model the workers cannot integrate (not a model at all) fails on the worker
+    ex = DaskExecutor(client=client, batch_size=2)
+    with pytest.raises(ValueError, match="a sweep task failed on a worker"):
+        list(ex.points(["not a model"] * 2, QUICK, np.zeros((2, 3)), 0))
