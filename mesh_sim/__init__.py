@@ -20,6 +20,9 @@ Public API (submodules are imported on first use):
                plot_mills_comparison
 - quarter_turn: quarter_turn_start, quarter_turn_setup, phi0_setup,
                quarter_turn_zero_force, equilibrium_checks, tracer_patches (spec 2.4)
+- presets:     the accuracy presets fast / standard / precise of the calibration (N,
+               tolerance, stretch points) with their stated and measured errors and cost
+               (``from mesh_sim.presets import preset``; docs/accuracy.md)
 """
 import importlib
 

@@ -815,15 +815,36 @@ def refit(calibration: Calibration, **options) -> Calibration:
 # ----------------------------------------------------------------------------------
 # the whole calibration
 # ----------------------------------------------------------------------------------
-def calibrate(n_vertices=578, shear_modulus=6.0, bending_rigidity=0.2, area=135.0, volume=94.0,
-              progress=True, **options) -> Calibration:
+def preset_arguments(preset=None, n_vertices=None, options=None):
+    """(n_vertices, options) of :func:`calibrate` for an accuracy preset of
+    :mod:`mesh_sim.presets` ('fast', 'standard', 'precise' or None): the preset's values
+    (N, minimizer tolerance, bead contact, stretch points) wherever the caller gave none;
+    explicit arguments win. Without a preset: N = 578 and the given options."""
+    options = dict(options or {})
+    if preset is None:
+        return (578 if n_vertices is None else n_vertices), options
+    from mesh_sim.presets import preset as _preset
+
+    values = _preset(preset)
+    n = values.pop("n_vertices")
+    for key, value in values.items():
+        options.setdefault(key, value)
+    return (n if n_vertices is None else n_vertices), options
+
+
+def calibrate(n_vertices=None, shear_modulus=6.0, bending_rigidity=0.2, area=135.0, volume=94.0,
+              progress=True, preset=None, **options) -> Calibration:
     """Regenerate F1, F2, α12, f2, f3 from the membrane mesh (spec 2.4–2.5).
 
-    n_vertices: mesh resolution (100 … 200 000); shear_modulus μ (pN/μm, > 0);
-    bending_rigidity κ (pN·μm, ≥ 0); area S (μm², > 0) and volume V (μm³, 0 < V <
-    4πR0³/3); progress: True (tqdm bar on stderr if it is a terminal), False, or a callable
-    progress(stage, done, total). options: see :data:`DEFAULT_OPTIONS` (protocols, fit
-    powers, tolerances, the command line for the provenance).
+    n_vertices: mesh resolution (100 … 200 000; default 578, or the preset's);
+    shear_modulus μ (pN/μm, > 0); bending_rigidity κ (pN·μm, ≥ 0); area S (μm², > 0) and
+    volume V (μm³, 0 < V < 4πR0³/3); progress: True (tqdm bar on stderr if it is a
+    terminal), False, or a callable progress(stage, done, total). preset: None or an
+    accuracy preset of :mod:`mesh_sim.presets` ('fast', 'standard' = the defaults,
+    'precise'), which sets N, the minimizer tolerance and the stretch points; explicit
+    arguments override it, and the preset is recorded in the summary and the provenance.
+    options: see :data:`DEFAULT_OPTIONS` (protocols, fit powers, tolerances, the command
+    line for the provenance).
 
     Returns a Calibration whose ``parameters['summary']`` holds the quarter-turn
     zero-force state, the reach of every protocol, the energy-vs-work checks, the
@@ -833,6 +854,8 @@ def calibrate(n_vertices=578, shear_modulus=6.0, bending_rigidity=0.2, area=135.
     from mesh_sim.quarter_turn import phi0_setup, quarter_turn_setup, quarter_turn_zero_force
     from mesh_sim.rest_state import build_rest_state
 
+    given = set(options) | ({"n_vertices"} if n_vertices is not None else set())
+    n_vertices, options = preset_arguments(preset, n_vertices, options)
     n = int(_check_number("n_vertices", n_vertices, MIN_VERTICES, MAX_VERTICES))
     if n != n_vertices:
         raise ValueError(f"n_vertices={n_vertices!r}: must be an integer between {MIN_VERTICES} and {MAX_VERTICES}")
@@ -855,7 +878,8 @@ def calibrate(n_vertices=578, shear_modulus=6.0, bending_rigidity=0.2, area=135.
     try:
         with timer("rest_state"):
             rest = build_rest_state(n, seed=int(opts["seed"]), area_target=S, volume_target=V,
-                                    n_relaxations=int(opts["n_relaxations"]), **model_params)
+                                    n_relaxations=int(opts["n_relaxations"]),
+                                    force_tol_pN=float(opts["force_tol_pN"]), **model_params)
             F_rest = rest.model.terms(rest.vertices)["free_energy"]
         phi0, phi90 = _Family("phi0"), _Family("phi90")
 
@@ -960,6 +984,7 @@ def calibrate(n_vertices=578, shear_modulus=6.0, bending_rigidity=0.2, area=135.
                                  "phi90": int(sum(r["metastable"] for r in phi90.rows))},
                 "paths": {"phi0": [p["name"] for p in phi0.paths], "phi90": [p["name"] for p in phi90.paths]},
                 "local_area_term": bool(opts["local_area"]),
+                "preset": _preset_record(preset, given),
             }
             summary.update(fsum)
             # the largest discrepancy of the energy-vs-work check over all continuous paths
@@ -992,11 +1017,23 @@ def calibrate(n_vertices=578, shear_modulus=6.0, bending_rigidity=0.2, area=135.
     units = {fam: dict(COLUMN_UNITS) for fam in FAMILIES}
     equilibria = {"phi0": _columns(phi0.rows), "phi90": _columns(phi90.rows)}
     command = opts["command"] or (f"pipeline.calibration.calibrate(n_vertices={n}, shear_modulus={mu:g}, "
-                                  f"bending_rigidity={kappa:g}, area={S:g}, volume={V:g})")
+                                  f"bending_rigidity={kappa:g}, area={S:g}, volume={V:g}"
+                                  + (f", preset={preset!r})" if preset else ")"))
+    provenance = default_provenance(command=command, scene=opts["scene"])
+    provenance["preset"] = preset or ""
     return Calibration(fits=fits, alpha13_max=FIXED_FITS.alpha13_max, equilibria=equilibria,
                        equilibria_units=units, mesh=mesh, parameters=parameters,
-                       provenance=default_provenance(command=command, scene=opts["scene"]),
-                       source=f"calibration N={n}")
+                       provenance=provenance, source=f"calibration N={n}")
+
+
+def _preset_record(preset, given):
+    """What the summary records of the preset: its name (None without one) and which of its
+    values the caller overrode."""
+    if preset is None:
+        return dict(name=None, overridden=[])
+    from mesh_sim.presets import preset as _preset
+
+    return dict(name=preset, overridden=sorted(k for k in _preset(preset) if k in given))
 
 
 def summary_of(calibration: Calibration) -> dict:

@@ -1,6 +1,6 @@
 """``rbcshear calibrate`` and ``rbcshear compare``: the calibration loop (spec 2.4–2.5, 1.3; issue 4).
 
-    rbcshear calibrate [--vertices N] [--out FILE.h5] [--shear-modulus MU]
+    rbcshear calibrate [--vertices N] [--preset fast|standard|precise] [--out FILE.h5] [--shear-modulus MU]
                        [--bending-rigidity KAPPA] [--area S] [--volume V] [--seed K]
                        [--no-local-area] [--powers NAME=P,P,...] [--json]
         → regenerates F1, F2, α12, f2, f3 from the membrane mesh and writes the potentials
@@ -34,6 +34,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 FUNCTIONS = ("F1", "F2", "alpha12", "f2", "f3")
+MESH_PRESETS = ("fast", "standard", "precise")   # mesh_sim.presets.PRESET_NAMES (not imported here: fast CLI start)
 LABELS = {"F1": r"$F_1^*$ ($\mu R_0^2$)", "F2": r"$F_2^*$ ($\mu R_0^2$)", "alpha12": r"$\alpha_{12}$",
           "f2": r"$f_2$", "f3": r"$f_3$"}
 
@@ -50,8 +51,11 @@ def register(subparsers) -> None:
         "calibrate", help="regenerate the free-energy potentials from the membrane mesh",
         description="Quarter-turn state, F(alpha13, 0) and F(alpha13, pi/2) from the mesh, fits of F1, F2, "
                     "alpha12, f2, f3, and the potentials file (spec 2.4-2.5).")
-    c.add_argument("--vertices", type=int, default=578, metavar="N",
-                   help="mesh vertices (default 578; 100..200000)")
+    c.add_argument("--vertices", type=int, default=None, metavar="N",
+                   help="mesh vertices (default 578, or the preset's; 100..200000)")
+    c.add_argument("--preset", choices=MESH_PRESETS, default=None,
+                   help="mesh accuracy preset: N, minimizer tolerance and stretch points (fast, "
+                        "standard = the defaults, precise; docs/accuracy.md); explicit flags override it")
     c.add_argument("--out", metavar="FILE.h5", default=None,
                    help="potentials file to write (default rbcshear-out/calibration_N<N>.h5)")
     c.add_argument("--shear-modulus", type=finite_float, default=6.0, metavar="MU",
@@ -101,8 +105,18 @@ def _parse_powers(items):
     return out
 
 
+def _vertices(args):
+    """N of the run: --vertices, else the preset's, else 578."""
+    if args.vertices is not None:
+        return args.vertices
+    if args.preset:
+        from mesh_sim.presets import preset
+        return int(preset(args.preset)["n_vertices"])
+    return 578
+
+
 def _command_line(args, out):
-    parts = ["rbcshear", "calibrate", "--vertices", str(args.vertices), "--out", str(out),
+    parts = ["rbcshear", "calibrate", "--vertices", str(_vertices(args)), "--out", str(out),
              "--shear-modulus", f"{args.shear_modulus:g}", "--bending-rigidity", f"{args.bending_rigidity:g}",
              "--area", f"{args.area:g}", "--volume", f"{args.volume:g}"]
     if args.seed:
@@ -111,6 +125,8 @@ def _command_line(args, out):
         parts.append("--no-local-area")
     for item in args.powers:
         parts += ["--powers", item]
+    if args.preset:
+        parts += ["--preset", args.preset]
     return " ".join(parts)
 
 
@@ -126,6 +142,7 @@ def calibration_report(cal, path=None) -> dict:
     zero = dict(s.get("quarter_turn_zero_force", {}))
     out = {
         "n_vertices": cal.parameters.get("n_vertices"),
+        "preset": (s.get("preset") or {}).get("name"),
         "quarter_turn_zero_force": zero,
         "fits": fits,
         "vs_fixed_fits": s.get("vs_fixed_fits"),
@@ -150,14 +167,14 @@ def run_calibrate(args) -> dict:
     from pipeline.potentials_file import write_potentials
 
     powers = _parse_powers(args.powers)
-    out = Path(args.out) if args.out else Path("rbcshear-out") / f"calibration_N{args.vertices}.h5"
+    out = Path(args.out) if args.out else Path("rbcshear-out") / f"calibration_N{_vertices(args)}.h5"
     if out.exists() and out.is_dir():
         raise ValueError(f"--out {str(out)!r}: is a directory; give a file name such as calibration.h5")
     names = {"n_vertices": "--vertices", "shear_modulus": "--shear-modulus",
              "bending_rigidity": "--bending-rigidity", "area": "--area", "volume": "--volume"}
     try:
         cal = calibrate(args.vertices, args.shear_modulus, args.bending_rigidity, args.area, args.volume,
-                        progress=True, seed=args.seed, local_area=not args.no_local_area,
+                        progress=True, preset=args.preset, seed=args.seed, local_area=not args.no_local_area,
                         powers=powers or None, command=_command_line(args, out))
     except ValueError as exc:
         msg = str(exc)
@@ -167,6 +184,8 @@ def run_calibrate(args) -> dict:
                 break
         if msg.startswith("powers["):
             msg = "--powers " + msg
+        if msg.startswith("preset="):
+            msg = "--preset " + msg[len("preset="):]
         raise ValueError(msg) from None
     write_potentials(out, cal)
     return calibration_report(cal, out)
@@ -182,7 +201,8 @@ def _fmt(v, spec=".4g"):
 
 def print_calibrate(result: dict) -> None:
     z = result["quarter_turn_zero_force"]
-    print(f"calibration, N = {result['n_vertices']}  ->  {result['file']}")
+    preset = f" (preset {result['preset']})" if result.get("preset") else ""
+    print(f"calibration, N = {result['n_vertices']}{preset}  ->  {result['file']}")
     print("quarter-turn zero-force state (phi = pi/2):")
     print(f"  alpha13 {_fmt(z.get('alpha13'))}  F {_fmt(z.get('energy_muR0sq'))} muR0^2 = {_fmt(z.get('energy_J'))} J"
           f"  (fixed fits: min F1+F2 = {_fmt(z.get('fixed_fits_min_F1_plus_F2', {}).get('energy_muR0sq'))} at "
