@@ -35,7 +35,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from machine import describe  # noqa: E402
 
 from reduced_model import sweeps  # noqa: E402
-from reduced_model.models import DeformableModel, FixedShapeModel  # noqa: E402
+from reduced_model.models import FixedShapeModel  # noqa: E402
 from reduced_model.presets import accuracy_preset, sweep_accuracy_preset  # noqa: E402
 
 AXES = (1.0, 0.25, 1.0)

@@ -84,11 +84,10 @@ class DaskExecutor:
 
     def __init__(self, address: str | None = None, batch_size: int = 256,
                  threads_per_task: int = 1, client=None, connect_timeout: float = 20.0):
-        try:
-            import distributed  # noqa: F401
-        except ImportError as exc:  # the optional extra
+        import importlib.util
+        if importlib.util.find_spec("distributed") is None:  # the optional extra
             raise ValueError("scheduler: a Dask scheduler was named but dask.distributed is not "
-                             "installed: pip install 'rbcshear[distributed]'") from exc
+                             "installed: pip install 'rbcshear[distributed]'")
         if client is None and not address:
             raise ValueError("scheduler: a Dask scheduler address (e.g. tcp://host:8786) is required")
         if int(batch_size) < 1:
