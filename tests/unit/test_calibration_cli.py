@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from pipeline.cli import main
+from mesh_sim import presets as MP
 from pipeline.fits import DEFAULT_POWERS, fit_polynomial
 from pipeline.potentials_file import Calibration, default_provenance, read_potentials
 from reduced_model.coefficients import FIXED_FITS
@@ -29,7 +30,8 @@ def _fake_calibration(*args, **kwargs):
                 "f2_direct": FIXED_FITS.f2(a), "f3_direct": FIXED_FITS.f3(a)} for fam in ("phi0", "phi90")}
     summary = {"quarter_turn_zero_force": {"alpha13": -0.1, "energy_J": 1e-17, "energy_muR0sq": 0.155,
                                            "valid": True},
-               "timings_s": {"total": 0.0}, "reach": {}, "vs_fixed_fits": {}}
+               "timings_s": {"total": 0.0}, "reach": {}, "vs_fixed_fits": {},
+               "preset": {"name": kwargs.get("preset"), "overridden": []}}
     mesh = {"vertices": np.zeros((4, 3)), "faces": np.array([[0, 1, 2]]), "r0": np.ones(3),
             "generator": {"n_vertices": 4}}
     return Calibration(fits=fits, equilibria=eq, mesh=mesh,
@@ -146,3 +148,41 @@ def test_compare_table_output(capsys, tmp_path):
     code, text, err = _run(["compare", "--shear-rates", "0.2", "--tol", "1e-3", "--no-figures"], capsys)
     assert code == 0, err
     assert "gamma*_tb" in text and "gamma*_tt" in text and "calibrated" in text and "fixed fits" in text
+
+
+# --- --preset (mesh accuracy presets, issue 6 item 2) -----------------------------------
+def test_calibrate_preset_flag_reaches_calibrate(capsys, tmp_path, monkeypatch):
+    seen = {}
+
+    def fake(*args, **kwargs):
+        seen.update(args=args, kwargs=kwargs)
+        return _fake_calibration(*args, **kwargs)
+
+    monkeypatch.setattr("pipeline.calibration.calibrate", fake)
+    monkeypatch.chdir(tmp_path)
+    code, text, err = _run(["calibrate", "--preset", "fast", "--json"], capsys)
+    assert code == 0, err
+    n_fast = MP.PRESETS["fast"]["n_vertices"]
+    # no --vertices: calibrate gets None and the preset decides; the file is named by its N
+    assert seen["args"][0] is None and seen["kwargs"]["preset"] == "fast"
+    rep = json.loads(text)
+    assert rep["file"].endswith(f"calibration_N{n_fast}.h5") and rep["preset"] == "fast"
+    cmd = read_potentials(rep["file"]).provenance["command"]
+    assert f"--vertices {n_fast}" in cmd and cmd.endswith("--preset fast")
+    # an explicit --vertices wins over the preset
+    code, text, err = _run(["calibrate", "--preset", "precise", "--vertices", "700", "--out",
+                            str(tmp_path / "p.h5")], capsys)
+    assert code == 0, err
+    assert seen["args"][0] == 700 and seen["kwargs"]["preset"] == "precise"
+    # without a flag: no preset, calibrate's own default N
+    code, text, err = _run(["calibrate", "--out", str(tmp_path / "d.h5")], capsys)
+    assert code == 0, err
+    assert seen["args"][0] is None and seen["kwargs"]["preset"] is None
+
+
+def test_calibrate_bad_preset_is_one_line_with_exit_2(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["calibrate", "--preset", "quick"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "--preset" in err and "standard" in err

@@ -1,18 +1,11 @@
 """Mesh accuracy presets (issue 6, item 2): the table, its validation, calibrate(preset=...)
 and ``rbcshear calibrate --preset`` (no mesh work here; the physics is checked in
 tests/physics/test_mesh_presets.py)."""
-import json
-
-import numpy as np
 import pytest
 
 from mesh_sim import presets as MP
 from pipeline.calibration import DEFAULT_OPTIONS, calibrate, preset_arguments
-from pipeline.cli import main
 from pipeline.commands.calibration import MESH_PRESETS
-from pipeline.fits import DEFAULT_POWERS, fit_polynomial
-from pipeline.potentials_file import Calibration, default_provenance, read_potentials
-from reduced_model.coefficients import FIXED_FITS
 
 
 def test_standard_is_the_shipped_default():
@@ -71,67 +64,6 @@ def test_explicit_arguments_override_the_preset():
     assert opts["phi0_forces_pN"] == MP.PRESETS["precise"]["phi0_forces_pN"]
     assert preset_arguments(None) == (578, {})
     assert preset_arguments(None, 900, {"seed": 1}) == (900, {"seed": 1})
-
-
-# --- the command line -------------------------------------------------------------------
-def _run(argv, capsys):
-    code = main(argv)
-    out = capsys.readouterr()
-    return code, out.out, out.err
-
-
-def _fake_calibration(*args, **kwargs):
-    """A small calibration with the structure calibrate() returns (no mesh work)."""
-    a = np.linspace(-0.1, 0.45, 12)
-    fits = {n: fit_polynomial(n, a, FIXED_FITS.functions()[n](a), DEFAULT_POWERS[n]) for n in DEFAULT_POWERS}
-    eq = {fam: {"alpha13": a, "energy_muR0sq": FIXED_FITS.F1(a), "fitted": np.ones(a.size, bool),
-                "valid": np.ones(a.size, bool)} for fam in ("phi0", "phi90")}
-    summary = {"quarter_turn_zero_force": {"alpha13": -0.1, "energy_J": 1e-17, "energy_muR0sq": 0.155,
-                                           "valid": True},
-               "timings_s": {"total": 0.0}, "reach": {}, "vs_fixed_fits": {},
-               "preset": {"name": kwargs.get("preset"), "overridden": []}}
-    mesh = {"vertices": np.zeros((4, 3)), "faces": np.array([[0, 1, 2]]), "r0": np.ones(3),
-            "generator": {"n_vertices": 4}}
-    return Calibration(fits=fits, equilibria=eq, mesh=mesh,
-                       parameters={"n_vertices": args[0], "summary": summary},
-                       provenance=default_provenance(command=kwargs.get("command", "")))
-
-
-def test_calibrate_preset_flag_reaches_calibrate(capsys, tmp_path, monkeypatch):
-    seen = {}
-
-    def fake(*args, **kwargs):
-        seen.update(args=args, kwargs=kwargs)
-        return _fake_calibration(*args, **kwargs)
-
-    monkeypatch.setattr("pipeline.calibration.calibrate", fake)
-    monkeypatch.chdir(tmp_path)
-    code, text, err = _run(["calibrate", "--preset", "fast", "--json"], capsys)
-    assert code == 0, err
-    n_fast = MP.PRESETS["fast"]["n_vertices"]
-    # no --vertices: calibrate gets None and the preset decides; the file is named by its N
-    assert seen["args"][0] is None and seen["kwargs"]["preset"] == "fast"
-    rep = json.loads(text)
-    assert rep["file"].endswith(f"calibration_N{n_fast}.h5") and rep["preset"] == "fast"
-    cmd = read_potentials(rep["file"]).provenance["command"]
-    assert f"--vertices {n_fast}" in cmd and cmd.endswith("--preset fast")
-    # an explicit --vertices wins over the preset
-    code, text, err = _run(["calibrate", "--preset", "precise", "--vertices", "700", "--out",
-                            str(tmp_path / "p.h5")], capsys)
-    assert code == 0, err
-    assert seen["args"][0] == 700 and seen["kwargs"]["preset"] == "precise"
-    # without a flag: no preset, calibrate's own default N
-    code, text, err = _run(["calibrate", "--out", str(tmp_path / "d.h5")], capsys)
-    assert code == 0, err
-    assert seen["args"][0] is None and seen["kwargs"]["preset"] is None
-
-
-def test_calibrate_bad_preset_is_one_line_with_exit_2(capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(["calibrate", "--preset", "quick"])
-    assert exc.value.code == 2
-    err = capsys.readouterr().err
-    assert len(err.strip().splitlines()) == 1 and "--preset" in err and "standard" in err
 
 
 def test_fine_points_are_twice_the_default():
