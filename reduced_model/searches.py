@@ -102,8 +102,8 @@ def section_passage_with(model_code, p, y0, comp, level, cap_comp, cap_level, t_
                                                 K, V, jac, lu, ynew, fnew, counters)
         if st != _int.STATUS_OK or not (np.isfinite(ynew[0]) and np.isfinite(ynew[1])
                                         and np.isfinite(ynew[2])):
-            for j in range(3):
-                y_out[j] = np.nan
+            for j in range(3):  # the last good state: where it failed (for the message)
+                y_out[j] = y[j]
             return MAP_FAILED, t
         steps += 1
         if ynew[comp] < level:
@@ -140,7 +140,8 @@ def cycle_function_with(model_code, deformable, p, section, start, alpha_guess, 
     a negative number when unknown; with it the iteration stops as soon as the predicted
     error contraction·|Δα13| is below alpha_tol (one map suffices when the α13 equation
     is stiff). result : (5,) output [value, α13* at the start, t̃ of the passage, status
-    MAP_*, measured contraction (−1 when not measured)].
+    MAP_*, measured contraction (−1 when not measured)]; when the integration failed,
+    result[1] is the α13 of the last good state instead.
     """
     y0 = np.zeros(3)
     y1 = np.zeros(3)
@@ -192,7 +193,7 @@ def cycle_function_with(model_code, deformable, p, section, start, alpha_guess, 
         a_hist0 = a_hist1
         a_hist1 = new_alpha
         alpha = new_alpha
-    result[1] = alpha
+    result[1] = y1[2] if status == MAP_FAILED else alpha
     result[2] = t_pass
     result[3] = status
     result[4] = measured
@@ -346,13 +347,32 @@ class CycleFunction:
         status = out[:, 3]
         if np.any(status >= MAP_TIMEOUT):
             bad = int(np.argmax(status >= MAP_TIMEOUT))
-            why = "t_max reached" if status[bad] == MAP_TIMEOUT else "integration failed"
+            why = "t_max reached" if status[bad] == MAP_TIMEOUT else \
+                f"integration failed{self._failure_cause(out[bad, 1])}"
             raise RuntimeError(f"section map at start {starts[bad]:.6g} rad: {why} "
                                f"(model {self.model!r})")
         crossed = status == MAP_CROSSED
         if crossed.any():
             self.alpha_seed = float(out[np.argmax(crossed), 1])
         return out
+
+    def _failure_cause(self, alpha13: float) -> str:
+        """Why a deformable cell's integration fails where it does: the shape polynomials
+        evaluated outside the α13 range they were fitted on can leave a1 > a2 (α12 in
+        (0, 1)), where the Keller–Skalak factors are singular."""
+        cs = getattr(self.model, "coefficients", None)
+        if cs is None or not math.isfinite(alpha13):
+            return ""
+        a12 = float(cs.alpha12(alpha13))
+        text = f" near α13 = {alpha13:.3g} (α12 = {a12:.3g} there"
+        lo_hi = cs.alpha13_range
+        if lo_hi is not None and not lo_hi[0] <= alpha13 <= lo_hi[1]:
+            text += (f"; the set {cs.name!r} was fitted on α13 ∈ [{lo_hi[0]:.3g}, {lo_hi[1]:.3g}], "
+                     f"so its polynomials are extrapolated here")
+        if not 0.01 < a12 < 0.99:
+            text += ("; at α12 → 0 (a1 = a2) and α12 → 1 the Keller–Skalak factors are "
+                     "singular")
+        return text + ")"
 
     def value(self, start: float) -> tuple[float, float, int]:
         """(value, α13*, status) at one start (rad)."""

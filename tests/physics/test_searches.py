@@ -226,3 +226,22 @@ def test_fa_transitions_and_their_square_root_laws():
     assert names[0] == "TB" and names[-1] == "TT"
     for r in (res.f_phi[1:4] ** 2 / deltas, res.f_theta[4:7] ** 2 / deltas):
         assert np.ptp(r) / r.mean() < 0.1, r
+
+
+def test_a_map_failing_outside_the_fitted_range_says_why():
+    # the shipped calibration at η_in* = 2, γ̇* = 3.2: from θ = 2.55 rad on the φ section
+    # the cell is compressed to α13 ≈ −0.39, where the fitted cubic α12(α13) reaches 0
+    # (a1 = a2): the integration fails there, and the message must say so
+    from pathlib import Path
+
+    from pipeline.potentials_file import read_potentials
+    from reduced_model.searches import SECTION_PHI, CycleFunction
+    shipped = Path(__file__).resolve().parents[2] / "data" / "calibration_N578.h5"
+    cs = read_potentials(shipped).coefficient_set("calibrated")
+    model = DeformableModel(3.2, 2.0, potential="F0", coefficients=cs)
+    with pytest.raises(RuntimeError) as info:
+        CycleFunction(model, SECTION_PHI, 0, 1).values(np.array([2.55254]))
+    msg = str(info.value)
+    assert "integration failed near α13 = -0.39" in msg
+    assert "fitted on α13 ∈ [-0.065, 0.266]" in msg and "singular" in msg
+    assert float(cs.alpha12(-0.391)) < 0.01
