@@ -48,7 +48,6 @@ def irregular_patch(n=2000, a=0.5, steps=400, rest_fraction=0.7):
     remap[used] = np.arange(len(used))
     x, tri = x[used], remap[tri]
     e = edges_of(tri)
-    count = np.zeros(len(e), dtype=int)
     es = np.sort(np.vstack([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1)
     uniq, c = np.unique(es, axis=0, return_counts=True)
     boundary = np.zeros(len(x), bool)

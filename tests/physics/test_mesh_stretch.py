@@ -6,7 +6,7 @@ from mesh_sim.constraints import centroid
 from mesh_sim.rest_state import build_rest_state
 from mesh_sim.stretch import (end_patches, shape_measures, stretch_displacement_control,
                               stretch_force_control)
-from mesh_sim.validation import mills_datasets, run_mills_validation
+from mesh_sim.validation import run_mills_validation
 
 
 @pytest.fixture(scope="module")

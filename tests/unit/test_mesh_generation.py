@@ -1,5 +1,4 @@
 """Mesh generation, quality, checks and IO (spec 2.1, issue 3 item 1)."""
-import math
 
 import numpy as np
 import pytest
