@@ -45,6 +45,16 @@ def coefficient_table(cs: CoefficientSet) -> dict:
     return out
 
 
+def _within(cs: CoefficientSet, lo, hi):
+    """Whether the α13 a run visited, [lo, hi], lies in the range the set was fitted on
+    (None when the set states no range or the run gave none): outside it the polynomials
+    are extrapolated."""
+    if cs.alpha13_range is None or lo is None or hi is None:
+        return None
+    a, b = cs.alpha13_range
+    return bool(a <= lo and hi <= b)
+
+
 def compare(coefficient_sets: dict, eta_in: float = 0.5, potential: str = "F0",
             shear_rates=DEFAULT_SHEAR_RATES, accuracy=None, tol: float = 1e-4, settings=None,
             progress=None) -> dict:
@@ -59,7 +69,9 @@ def compare(coefficient_sets: dict, eta_in: float = 0.5, potential: str = "F0",
     Returns {name: {shear_rate_tb, shear_rate_tb_uncertainty, shear_rate_tt,
     shear_rate_tt_uncertainty, transitions (full records), coefficients, points: [{shear_rate,
     regime, f_phi_per_gamma, f_phi_per_tau, f_theta_per_gamma, theta_amplitude,
-    theta_mean, alpha13_amplitude, alpha13_mean, T_tt, ...}], eta_in, eta_mb, potential,
+    theta_mean, alpha13_amplitude, alpha13_mean, alpha13_min, alpha13_max,
+    within_fitted_range (whether the α13 the run visited lies in the set's fitted range;
+    None without a range), T_tt, ...}], extrapolated_shear_rates, eta_in, eta_mb, potential,
     seconds}}. A set whose transition search fails keeps None there and the reason under
     'errors'.
     """
@@ -116,9 +128,14 @@ def compare(coefficient_sets: dict, eta_in: float = 0.5, potential: str = "F0",
                 "alpha13_amplitude": _finite_or_none(sw.get("alpha13_amplitude")),
                 "alpha13_mean": _finite_or_none(sw.get("alpha13_mean")),
                 "alpha13_max": _finite_or_none(sw.get("alpha13_max")),
+                "alpha13_min": _finite_or_none(sw.get("alpha13_min")),
                 "T_tt": _finite_or_none(sw.get("T_tt")),
                 "phi_rotations": int(c.phi_rotations), "status": c.status})
+            points[-1]["within_fitted_range"] = _within(cs, points[-1]["alpha13_min"],
+                                                        points[-1]["alpha13_max"])
         rec["points"] = points
+        rec["extrapolated_shear_rates"] = [q["shear_rate"] for q in points
+                                           if q["within_fitted_range"] is False]
         rec["seconds"] = time.perf_counter() - t0
         out[name] = rec
     return out

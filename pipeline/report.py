@@ -200,6 +200,9 @@ def _comparison_points(points, outer_viscosity) -> list:
         item = {"shear_rate": g, "regime": str(r.get("regime")), "f_phi": f,
                 "theta_amplitude": _finite(r.get("theta_amplitude")),
                 "alpha13_amplitude": _finite(r.get("alpha13_amplitude"))}
+        if r.get("within_fitted_range") is not None:
+            # False: the run visited α13 outside the range the set was fitted on
+            item["within_fitted_range"] = bool(r.get("within_fitted_range"))
         if g and f is not None and outer_viscosity:
             item["f_phi_hz"] = f * float(shear_rate_per_s(g, outer_viscosity))
         out.append(item)

@@ -365,5 +365,11 @@ def print_compare(result: dict) -> None:
     for name in ("calibrated", "fixed_fits"):
         for kind, msg in (result[name].get("errors") or {}).items():
             print(f"  {name} {kind}: {msg}")
+        out = result[name].get("extrapolated_shear_rates") or []
+        rng = result[name]["coefficients"].get("alpha13_range")
+        if out and rng:
+            print(f"  note ({name}): at gamma* = {', '.join(f'{g:g}' for g in out)} the cell visits "
+                  f"alpha13 outside the fitted range [{rng[0]:.3g}, {rng[1]:.3g}]: its fits are "
+                  f"extrapolated there")
     if result.get("figures"):
         print("figures: " + ", ".join(result["figures"]))

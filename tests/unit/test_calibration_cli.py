@@ -186,3 +186,19 @@ def test_calibrate_bad_preset_is_one_line_with_exit_2(capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "--preset" in err and "standard" in err
+
+
+def test_compare_flags_runs_outside_the_fitted_range(capsys, tmp_path):
+    # the shipped calibration was fitted on α13 ∈ [−0.065, 0.266]; at η_in* = 1 and γ̇* = 1
+    # the cell's α13 swings beyond it (peak to peak ≈ 0.5), at γ̇* = 0.05 it stays inside
+    code, text, err = _run(["compare", "--eta-in", "1.0", "--shear-rates", "0.05,1",
+                            "--no-figures", "--out", str(tmp_path), "--json"], capsys)
+    assert code == 0, err
+    cal = json.loads(text)["calibrated"]
+    lo, hi = cal["coefficients"]["alpha13_range"]
+    by_rate = {p["shear_rate"]: p for p in cal["points"]}
+    for g, p in by_rate.items():
+        inside = lo <= p["alpha13_min"] and p["alpha13_max"] <= hi
+        assert p["within_fitted_range"] is inside
+    assert by_rate[1.0]["within_fitted_range"] is False
+    assert cal["extrapolated_shear_rates"] == [g for g, p in by_rate.items() if not p["within_fitted_range"]]
