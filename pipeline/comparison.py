@@ -24,7 +24,8 @@ from reduced_model.coefficients import FUNCTION_NAMES, CoefficientSet
 DEFAULT_SHEAR_RATES = (0.05, 0.1, 0.3, 1.0)
 
 
-def _finite_or_none(v):
+def finite_or_none(v):
+    """float(v) when it is a finite number, else None (for JSON-ready records)."""
     try:
         v = float(v)
     except (TypeError, ValueError):
@@ -120,16 +121,16 @@ def compare(coefficient_sets: dict, eta_in: float = 0.5, potential: str = "F0",
             sw = c.swinging
             points.append({
                 "shear_rate": g, "regime": c.regime, "ratio": c.ratio,
-                "f_phi_per_gamma": _finite_or_none(c.f_phi), "f_phi_per_tau": _finite_or_none(c.f_phi_per_tau),
-                "f_phi_stderr": _finite_or_none(c.f_phi_stderr),
-                "f_theta_per_gamma": _finite_or_none(c.f_theta),
-                "theta_amplitude": _finite_or_none(sw.get("theta_amplitude")),
-                "theta_mean": _finite_or_none(sw.get("theta_mean")),
-                "alpha13_amplitude": _finite_or_none(sw.get("alpha13_amplitude")),
-                "alpha13_mean": _finite_or_none(sw.get("alpha13_mean")),
-                "alpha13_max": _finite_or_none(sw.get("alpha13_max")),
-                "alpha13_min": _finite_or_none(sw.get("alpha13_min")),
-                "T_tt": _finite_or_none(sw.get("T_tt")),
+                "f_phi_per_gamma": finite_or_none(c.f_phi), "f_phi_per_tau": finite_or_none(c.f_phi_per_tau),
+                "f_phi_stderr": finite_or_none(c.f_phi_stderr),
+                "f_theta_per_gamma": finite_or_none(c.f_theta),
+                "theta_amplitude": finite_or_none(sw.get("theta_amplitude")),
+                "theta_mean": finite_or_none(sw.get("theta_mean")),
+                "alpha13_amplitude": finite_or_none(sw.get("alpha13_amplitude")),
+                "alpha13_mean": finite_or_none(sw.get("alpha13_mean")),
+                "alpha13_max": finite_or_none(sw.get("alpha13_max")),
+                "alpha13_min": finite_or_none(sw.get("alpha13_min")),
+                "T_tt": finite_or_none(sw.get("T_tt")),
                 "phi_rotations": int(c.phi_rotations), "status": c.status})
             points[-1]["within_fitted_range"] = _within(cs, points[-1]["alpha13_min"],
                                                         points[-1]["alpha13_max"])

@@ -26,12 +26,7 @@ REGIME_COLORS = {"TT": "#4477aa", "TB": "#ee6677", "1:1": "#228833", "locked": "
 
 
 # --- key numbers ----------------------------------------------------------------------
-def _finite(x):
-    try:
-        x = float(x)
-    except (TypeError, ValueError):
-        return None
-    return x if math.isfinite(x) else None
+from pipeline.comparison import finite_or_none as _finite  # noqa: E402
 
 
 def _labels(tree) -> np.ndarray:
