@@ -31,14 +31,18 @@ import numpy as np
 TERM_NAMES = ("bond", "bending", "local_area", "global_area", "volume")
 FREE_ENERGY_TERMS = ("bond", "bending", "local_area")
 PN_UM_TO_J = 1e-18
-# fast-math flags that keep IEEE NaN/inf semantics (a NaN energy must stay visible)
-_FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
+# Strict IEEE arithmetic, no fast-math flags: with ``reassoc``/``contract`` LLVM reorders
+# sums and fuses multiply-adds differently for every CPU target, and the calibration's
+# fold points and fits then moved with the host (issue 10: F2 0.0796 - 0.755 a on one
+# host, 0.0821 - 0.895 a on another). Measured cost of strict arithmetic: 172 -> 180 us
+# per energy + gradient at N = 578 (+5 %).
+_STRICT = dict(cache=True, error_model="numpy")
 
 
 # ----------------------------------------------------------------------------------
 # kernels
 # ----------------------------------------------------------------------------------
-@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+@numba.njit(**_STRICT)
 def bond_energy_gradient(x, edges, r0, k1, k2, grad_out):
     """Bond energy Σ (k1/2)(r − r0)²[1 + (k2/2)(r/r0 − 1)²] (spec 2.2) in pN·μm.
 
@@ -68,12 +72,12 @@ def bond_energy_gradient(x, edges, r0, k1, k2, grad_out):
     return energy
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+@numba.njit(**_STRICT)
 def _cross(a0, a1, a2, b0, b1, b2):
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+@numba.njit(**_STRICT)
 def _obtuse_weight(d0, d1, d2, l01, l02, l12, band):
     """Weight w of the obtuse rule in the mixed area, the obtuse corner k (−1 if none)
     and dw/dc with c = −cos θ_k: w = smoothstep(c/band) (w = 1 for band = 0)."""
@@ -96,7 +100,7 @@ def _obtuse_weight(d0, d1, d2, l01, l02, l12, band):
     return t * t * (3.0 - 2.0 * t), k, 6.0 * t * (1.0 - t) / band
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+@numba.njit(**_STRICT)
 def _add_cos_gradient(x, vk, va, vb, coef, grad_out):
     """Adds coef ∂cos θ_k/∂x, θ_k the angle at vk between u = x_a − x_k and v = x_b − x_k."""
     ux = x[va, 0] - x[vk, 0]
@@ -129,7 +133,7 @@ def _add_cos_gradient(x, vk, va, vb, coef, grad_out):
     grad_out[vk, 2] -= guz + gvz
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+@numba.njit(**_STRICT)
 def bending_energy_gradient(x, faces, kappa, grad_out, curv_work, area_work, adj_work, obtuse_band):
     """Discrete Helfrich energy (κ/2) Σ_i (2H_i)² A_i (spec 2.2) in pN·μm.
 
@@ -228,7 +232,7 @@ def bending_energy_gradient(x, faces, kappa, grad_out, curv_work, area_work, adj
                                       obtuse_band)
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+@numba.njit(**_STRICT)
 def _bending_backward(x, faces, kappa, grad_out, curv_work, area_work, adj_work, obtuse_band):
     """Adjoint pass of :func:`bending_energy_gradient`; returns 0.0 (energy already summed).
 
@@ -366,7 +370,7 @@ def _bending_backward(x, faces, kappa, grad_out, curv_work, area_work, adj_work,
     return 0.0
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+@numba.njit(**_STRICT)
 def _add_area_gradient(x, v0, v1, v2, nx, ny, nz, w, grad_out):
     """Adds w ∂A_t/∂x for triangle (v0, v1, v2) with unit normal n:
     ∂A/∂x0 = ½ n × (x2 − x1), ∂A/∂x1 = ½ n × (x0 − x2), ∂A/∂x2 = ½ n × (x1 − x0)."""
@@ -394,7 +398,7 @@ def _add_area_gradient(x, v0, v1, v2, nx, ny, nz, w, grad_out):
     grad_out[v2, 2] += hw * cz
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+@numba.njit(**_STRICT)
 def triangle_areas(x, faces, out):
     """Triangle areas (μm²) into out (F,); returns their sum."""
     total = 0.0
@@ -410,7 +414,7 @@ def triangle_areas(x, faces, out):
     return total
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+@numba.njit(**_STRICT)
 def enclosed_volume(x, faces):
     """Volume (μm³) enclosed by the outward-oriented closed surface: Σ_t x0·(x1 × x2)/6."""
     vol = 0.0
@@ -423,7 +427,7 @@ def enclosed_volume(x, faces):
     return vol / 6.0
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+@numba.njit(**_STRICT)
 def local_area_energy_gradient(x, faces, area0, k_local, grad_out):
     """Local area penalty (k_d/2) Σ_t (A_t − A_t0)²/A_t0 (spec 2.2) in pN·μm.
 
@@ -445,7 +449,7 @@ def local_area_energy_gradient(x, faces, area0, k_local, grad_out):
     return energy
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+@numba.njit(**_STRICT)
 def global_area_energy_gradient(x, faces, area_target, k_area, grad_out, work):
     """Global area penalty (k_A/2)(A − S)²/S (spec 2.2) in pN·μm.
 
@@ -476,7 +480,7 @@ def global_area_energy_gradient(x, faces, area_target, k_area, grad_out, work):
     return 0.5 * k_area * da * da / area_target
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+@numba.njit(**_STRICT)
 def volume_energy_gradient(x, faces, volume_target, k_volume, grad_out, work):
     """Global volume penalty (k_V/2)(V − V0)²/V0 (spec 2.2) in pN·μm.
 
@@ -517,7 +521,7 @@ def volume_energy_gradient(x, faces, volume_target, k_volume, grad_out, work):
     return 0.5 * k_volume * dv * dv / volume_target
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+@numba.njit(**_STRICT)
 def total_energy_gradient(x, faces, edges, r0, area0, k1, k2, kappa, k_local,
                           area_target, k_area, volume_target, k_volume,
                           grad_out, terms_out, curv_work, area_work, adj_work, obtuse_band):
