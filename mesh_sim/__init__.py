@@ -12,7 +12,7 @@ Public API (submodules are imported on first use):
                bond_/bending_/local_area_/global_area_/volume_energy_gradient
 - rest_state:  build_rest_state, rest_state_from_mesh, RestState
 - constraints: PatchForce, PullingForce, SeparationRestraint, CentroidOnAxis,
-               CentroidAtPoint, CentroidOnPlane, ConstraintSet, centroid
+               CentroidAtPoint, CentroidOnPlane, MidpointOnPlane, ConstraintSet, centroid
 - minimize:    minimize, MinimizationResult, Objective
 - stretch:     stretch_force_control, stretch_displacement_control, end_patches,
                measure_state, shape_measures, StretchCurve
@@ -32,7 +32,7 @@ _EXPORTS = {
     "energy": ("EnergyModel", "TERM_NAMES"),
     "rest_state": ("build_rest_state", "rest_state_from_mesh", "RestState"),
     "constraints": ("PatchForce", "PullingForce", "SeparationRestraint", "CentroidOnAxis",
-                    "CentroidAtPoint", "CentroidOnPlane", "ConstraintSet", "centroid"),
+                    "CentroidAtPoint", "CentroidOnPlane", "MidpointOnPlane", "ConstraintSet", "centroid"),
     "minimize": ("minimize", "MinimizationResult", "Objective"),
     "stretch": ("stretch_force_control", "stretch_displacement_control", "end_patches",
                 "measure_state", "shape_measures", "StretchCurve"),

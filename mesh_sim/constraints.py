@@ -12,6 +12,7 @@ Kinds (energy added to the membrane energy):
 - :class:`CentroidOnAxis`     E = (k/2)|(1 − a aᵀ)(c_A − p)|²          (centroid held on a line)
 - :class:`CentroidAtPoint`    E = (k/2)|c_A − p|²                      (centroid held at a point)
 - :class:`CentroidOnPlane`    E = (k/2)((c_A − p)·n)²                   (centroid held in a plane)
+- :class:`MidpointOnPlane`    E = (k/2)(((c_A + c_B)/2 − p)·n)²         (mirror hold, spec 2.4)
 
 Work terms and penalties are not part of the free energy F (spec 2.2); they are reported
 separately by :meth:`ConstraintSet.report`. All are evaluated by one compiled kernel,
@@ -25,7 +26,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-KIND_FORCE, KIND_PULL, KIND_SEPARATION, KIND_ON_AXIS, KIND_AT_POINT, KIND_ON_PLANE = range(6)
+KIND_FORCE, KIND_PULL, KIND_SEPARATION, KIND_ON_AXIS, KIND_AT_POINT, KIND_ON_PLANE, KIND_MIDPOINT_ON_PLANE = range(7)
 
 
 @numba.njit(cache=True)
@@ -113,6 +114,16 @@ def restraints_energy_gradient(x, patch_index, patch_start, kinds, patches, para
             ga[0] = k * along * a0
             ga[1] = k * along * a1
             ga[2] = k * along * a2
+        elif kind == 6:  # midpoint of two centroids in the plane through p with normal a
+            along = ((0.5 * (ca[0] + cb[0]) - params[r, 3]) * a0 + (0.5 * (ca[1] + cb[1]) - params[r, 4]) * a1
+                     + (0.5 * (ca[2] + cb[2]) - params[r, 5]) * a2)
+            e = 0.5 * k * along * along
+            ga[0] = 0.5 * k * along * a0
+            ga[1] = 0.5 * k * along * a1
+            ga[2] = 0.5 * k * along * a2
+            gb[0] = ga[0]
+            gb[1] = ga[1]
+            gb[2] = ga[2]
         else:  # centroid at point p
             rx = ca[0] - params[r, 3]
             ry = ca[1] - params[r, 4]
@@ -291,6 +302,31 @@ class CentroidOnPlane:
         return KIND_ON_PLANE, (self.patch, None), [*self.normal, *self.point, 0, self.stiffness]
 
 
+@dataclass
+class MidpointOnPlane:
+    """Stiff spring (k/2)(((c_A + c_B)/2 − p)·n)² holding the midpoint of two patch
+    centroids in the plane through p with normal n: the *mirror hold* of spec 2.4 (the two
+    former-rim patches on the faces of the quarter-turned cell, midpoint in x2 = 0), which
+    keeps the body mirror-symmetric without fixing its thickness."""
+
+    patch_a: np.ndarray
+    patch_b: np.ndarray
+    normal: np.ndarray
+    point: np.ndarray = None
+    stiffness: float = 5.0e3
+    name: str = "midpoint_on_plane"
+
+    def __post_init__(self):
+        self.patch_a = _patch(self.patch_a, f"{self.name} patch_a")
+        self.patch_b = _patch(self.patch_b, f"{self.name} patch_b")
+        self.normal = _unit(self.normal, f"{self.name} normal")
+        self.point = np.zeros(3) if self.point is None else np.asarray(self.point, dtype=np.float64).reshape(3)
+        self.stiffness = _stiffness(self.stiffness)
+
+    def row(self):
+        return KIND_MIDPOINT_ON_PLANE, (self.patch_a, self.patch_b), [*self.normal, *self.point, 0, self.stiffness]
+
+
 class ConstraintSet:
     """A list of patch forces/restraints evaluated by one compiled kernel.
 
@@ -376,6 +412,12 @@ class ConstraintSet:
                            holding_force_pN=(-item.stiffness * perp).tolist(),
                            holding_force_norm_pN=float(item.stiffness * np.linalg.norm(perp)),
                            residual_um=float(np.linalg.norm(perp)))
+            elif kind == KIND_MIDPOINT_ON_PLANE:
+                dist = float((0.5 * (ca + centroid(x, pb)) - item.point) @ item.normal)
+                rec.update(energy_pNum=0.5 * item.stiffness * dist ** 2,
+                           holding_force_pN=(-item.stiffness * dist * item.normal).tolist(),
+                           holding_force_norm_pN=float(item.stiffness * abs(dist)),
+                           residual_um=abs(dist))
             elif kind == KIND_ON_PLANE:
                 dist = float((ca - item.point) @ item.normal)
                 rec.update(energy_pNum=0.5 * item.stiffness * dist ** 2,

@@ -55,7 +55,7 @@ import numba
 import numpy as np
 from scipy.optimize import least_squares
 
-from .constraints import CentroidOnAxis
+from .constraints import CentroidOnAxis, MidpointOnPlane
 from .mesh import EVANS_FUNG, extents, surface_area, triangle_angles_deg
 from .minimize import DEFAULT_FORCE_TOL_PN
 from .stretch import (DEFAULT_CONTACT_DIAMETER_UM, end_patches, stretch_displacement_control,
@@ -81,6 +81,15 @@ EXTREME_FRACTION = 0.6
 EXTREME_GAP_UM = 0.1
 #: the material phase of a quarter-turn state must lie within this of +π/2 (rad)
 PHASE_TOLERANCE = math.pi / 4
+#: the two named branches of the quarter-turn state (spec 2.4): ``symmetric`` holds the
+#: midpoint of the two face patches' centroids in the plane x2 = 0 (the mirror hold) and the
+#: x3-rim patches on the x3 axis; ``free`` holds the tracer centroids alone and relaxes into
+#: a cup (one face pushed through the other)
+PHI90_BRANCHES = ("symmetric", "free")
+#: a state whose up-down asymmetry (:func:`up_down_asymmetry`) exceeds this is a *cup*.
+#: Measured at N = 578: 0.003 on the symmetric branch, 0.27 on the free one, ≤ 0.01 for
+#: every φ = 0 state; 0.05 sits far from both
+CUP_THRESHOLD = 0.05
 
 
 # ----------------------------------------------------------------------------------
@@ -306,6 +315,14 @@ class TracerPatches:
         """The former x1-rim patches (at the dimple centres after the turn)."""
         return self.rim_plus, self.rim_minus
 
+    def faces(self, turn=0.5 * math.pi):
+        """The two patches that sit on the faces (the x2 axis) after the turn: the dimple
+        centres at φ = 0, the former x1-rim patches at φ = ±π/2 — the pair whose centroids'
+        midpoint measures the up-down asymmetry (:func:`up_down_asymmetry`)."""
+        if abs(math.cos(turn)) >= abs(math.sin(turn)):
+            return self.dimple_plus, self.dimple_minus
+        return self.held_on_x2(turn)
+
     def sizes(self):
         return {k: int(len(getattr(self, k))) for k in
                 ("dimple_plus", "dimple_minus", "rim_plus", "rim_minus", "x3_rim_plus", "x3_rim_minus")}
@@ -336,22 +353,47 @@ def tracer_patches(x, contact_diameter_um=DEFAULT_CONTACT_DIAMETER_UM) -> Tracer
 
 
 def tracer_constraints(patches: TracerPatches, turn=0.5 * math.pi, stiffness=TRACER_STIFFNESS,
-                       hold_x3_rim=False):
+                       hold_x3_rim=False, mirror_stiffness=None):
     """The tracer restraints of spec 2.4 *besides* the pulled patches (whose centroids the
     stretching protocols hold on the x1 axis): the former x1-rim patches on the x2 axis,
-    optionally the x3-rim patches on the x3 axis."""
+    optionally the x3-rim patches on the x3 axis and, with ``mirror_stiffness`` (pN/μm),
+    the mirror hold: the midpoint of the two face patches' centroids in the plane x2 = 0."""
     a, b = patches.held_on_x2(turn)
     out = [CentroidOnAxis(a, E2, np.zeros(3), stiffness, name="former_rim_plus_on_x2"),
            CentroidOnAxis(b, E2, np.zeros(3), stiffness, name="former_rim_minus_on_x2")]
+    if mirror_stiffness is not None:
+        fa, fb = patches.faces(turn)
+        out.append(MidpointOnPlane(fa, fb, E2, np.zeros(3), mirror_stiffness, name=MIRROR_HOLD))
     if hold_x3_rim:
         out += [CentroidOnAxis(patches.x3_rim_plus, E3, np.zeros(3), stiffness, name="x3_rim_plus_on_x3"),
                 CentroidOnAxis(patches.x3_rim_minus, E3, np.zeros(3), stiffness, name="x3_rim_minus_on_x3")]
     return out
 
 
+#: name of the mirror-hold restraint (softened by :func:`mirror_softening`)
+MIRROR_HOLD = "mirror_faces_midpoint_in_x2_plane"
+
+
 # ----------------------------------------------------------------------------------
 # checks
 # ----------------------------------------------------------------------------------
+def up_down_asymmetry(x, faces):
+    """Up-down asymmetry of a state (spec 2.4): the x2 offset of the midpoint of the two
+    face patches' centroids from the vertex centroid, relative to L2 (signed,
+    dimensionless). 0 for a body mirror-symmetric about its mid-plane x2 = const; a cup,
+    one face pushed through the other, has |value| ≈ 0.27 at N = 578.
+    x (N,3) μm; faces: the two patches (index arrays) on the faces (:meth:`TracerPatches.faces`)."""
+    x = np.asarray(x)
+    mid = 0.5 * (x[faces[0], 1].mean() + x[faces[1], 1].mean())
+    L2 = float(x[:, 1].max() - x[:, 1].min())
+    return float((mid - x[:, 1].mean()) / L2) if L2 > 0 else math.nan
+
+
+def is_cup(asymmetry, threshold=CUP_THRESHOLD):
+    """True when a state's up-down asymmetry makes it a cup (|asymmetry| > threshold)."""
+    return bool(abs(asymmetry) > threshold)
+
+
 def thin_axis(x):
     """Unit vector of the principal axis of smallest second moment of the vertex cloud
     and its angle to x2 (deg)."""
@@ -411,7 +453,8 @@ def material_phase(x, x_rest, ratio_now=None, ratio_rest=None):
 
 
 def equilibrium_checks(x, pulled, record=None, x_rest=None, expected_phase=None,
-                       phase_tolerance=PHASE_TOLERANCE, round_anisotropy=ROUND_ANISOTROPY):
+                       phase_tolerance=PHASE_TOLERANCE, round_anisotropy=ROUND_ANISOTROPY,
+                       faces=None, require_symmetric=False, cup_threshold=CUP_THRESHOLD):
     """The spec 2.4 checks of one equilibrium x (N,3) μm; pulled = (patch at +x1, patch at
     −x1). record: the protocol's measure_state record (convergence, holding forces).
     expected_phase (rad): check the material phase against it (needs x_rest).
@@ -422,7 +465,9 @@ def equilibrium_checks(x, pulled, record=None, x_rest=None, expected_phase=None,
     fractions of the half-extents), no_fold (the minimizer's checks: residual below
     tolerance, no folded edge, smallest angle ≥ 5°), max_holding_force_pN,
     material_phase_rad and phase_ok, flipped, ok (all checks) and reasons (failed
-    checks, one string each)."""
+    checks, one string each). With ``faces`` (the two face patches): ``asymmetry``
+    (:func:`up_down_asymmetry`) and ``cup``; with ``require_symmetric`` a cup fails (it has
+    left the symmetric branch)."""
     x = np.asarray(x)
     cls, e, angle = thin_axis_class(x, round_anisotropy)
     axis, _ = thin_axis(x)
@@ -448,6 +493,12 @@ def equilibrium_checks(x, pulled, record=None, x_rest=None, expected_phase=None,
     if not at_ext:
         reasons.append(f"pulled patches not at the x1 extremes (centroids at {frac_p:.2f}, {frac_m:.2f} "
                        f"of the half-extents; outermost vertex {gap_p:.2f}, {gap_m:.2f} um beyond the patches)")
+    if faces is not None:
+        asym = up_down_asymmetry(x, faces)
+        out["asymmetry"] = asym
+        out["cup"] = is_cup(asym, cup_threshold)
+        if require_symmetric and out["cup"]:
+            reasons.append(f"cup: up-down asymmetry {asym:+.3f} beyond {cup_threshold:g} (left the symmetric branch)")
     if record is not None:
         out["no_fold"] = bool(record.get("converged", False))
         out["max_holding_force_pN"] = float(record.get("max_holding_force_pN", 0.0))
@@ -510,15 +561,37 @@ class PhaseSetup:
     force_tol_pN: float = DEFAULT_FORCE_TOL_PN
     round_anisotropy: float = ROUND_ANISOTROPY
     minimize_kw: dict = field(default_factory=dict)
+    branch: str = "symmetric"
 
     @property
     def expected_phase(self):
         return self.turn
 
+    @property
+    def faces(self):
+        """The two face patches of this family (for the up-down asymmetry)."""
+        return None if self.patches is None else self.patches.faces(self.turn)
+
     def check(self, x, record):
-        """:func:`equilibrium_checks` of one state of this family."""
+        """:func:`equilibrium_checks` of one state of this family (on the symmetric branch
+        a cup fails; on the free branch it is reported)."""
         return equilibrium_checks(x, self.pulled, record, self.rest.vertices, self.expected_phase,
-                                  round_anisotropy=self.round_anisotropy)
+                                  round_anisotropy=self.round_anisotropy, faces=self.faces,
+                                  require_symmetric=self.branch == "symmetric")
+
+    def with_mirror_stiffness(self, stiffness):
+        """A copy of this setup whose mirror hold has the given stiffness (pN/μm; 0 or None
+        removes it); the other restraints are shared."""
+        import copy
+
+        extra = [c for c in self.extra if c.name != MIRROR_HOLD]
+        mirror = [c for c in self.extra if c.name == MIRROR_HOLD]
+        if stiffness and mirror:
+            m = mirror[0]
+            extra.append(MidpointOnPlane(m.patch_a, m.patch_b, m.normal, m.point, float(stiffness), name=MIRROR_HOLD))
+        out = copy.copy(self)
+        out.extra = extra
+        return out
 
     def _wrap(self, curve):
         out = []
@@ -529,11 +602,13 @@ class PhaseSetup:
         return out
 
     def force(self, forces_pN, x_start=None, start_force_pN=0.0, max_substep_pN=10.0,
-              stop_when_invalid=False):
+              stop_when_invalid=False, max_alpha13=None):
         """Force control (±f pN on the pulled patches along x1), each force warm-started
         from the previous equilibrium, sub-steps ≤ max_substep_pN. x_start (default: the
         family's start) is in equilibrium with start_force_pN. With stop_when_invalid the
-        run ends after the first state that fails a check (returned, marked)."""
+        run ends after the first state that fails a check (returned, marked); with
+        max_alpha13 after the first state whose α13 reaches it (record['stopped_by'] of the
+        last state says which rule ended the run: 'check', 'alpha13 limit' or 'forces')."""
         out = []
         x = self.start_x if x_start is None else x_start
         f0 = float(start_force_pN)
@@ -547,8 +622,15 @@ class PhaseSetup:
             state = self._wrap(curve)[0]
             out.append(state)
             if stop_when_invalid and not state.ok:
+                state.record["stopped_by"] = "check"
+                break
+            if max_alpha13 is not None and state.record["alpha13"] >= max_alpha13:
+                state.record["stopped_by"] = "alpha13 limit"
                 break
             x, f0 = state.x, float(f)
+        else:
+            if out:
+                out[-1].record["stopped_by"] = "forces"
         return out
 
     def displacement(self, separations_um, x_start=None, max_substep_um=0.25,
@@ -590,19 +672,37 @@ def phi0_setup(rest, contact_diameter_um=DEFAULT_CONTACT_DIAMETER_UM, tracer_sti
                       minimize_kw)
 
 
+def check_branch(branch):
+    """The branch name, checked: one of :data:`PHI90_BRANCHES`."""
+    if branch not in PHI90_BRANCHES:
+        raise ValueError(f"phi90_branch={branch!r}: accepted {', '.join(PHI90_BRANCHES)}")
+    return branch
+
+
 def quarter_turn_setup(rest, turn=0.5 * math.pi, contact_diameter_um=DEFAULT_CONTACT_DIAMETER_UM,
-                       tracer_stiffness=TRACER_STIFFNESS, hold_x3_rim=False,
+                       tracer_stiffness=TRACER_STIFFNESS, hold_x3_rim=None,
                        force_tol_pN=DEFAULT_FORCE_TOL_PN, round_anisotropy=ROUND_ANISOTROPY,
-                       **minimize_kw) -> PhaseSetup:
+                       branch="symmetric", mirror_stiffness=None, **minimize_kw) -> PhaseSetup:
     """The φ = π/2 family (spec 2.4): the turned start on the rest surface, the tracer
-    patches and restraints; the pulled patches are the former dimple centres."""
+    patches and restraints; the pulled patches are the former dimple centres.
+
+    branch: ``symmetric`` (default) adds the mirror hold (the midpoint of the two face
+    patches' centroids in x2 = 0, stiffness ``mirror_stiffness``, default the tracers')
+    and holds the x3-rim patches on the x3 axis; ``free`` holds the tracer centroids alone
+    (x3 rims only with ``hold_x3_rim=True``) and relaxes into a cup. Both start from the
+    same along-surface configuration."""
+    check_branch(branch)
+    symmetric = branch == "symmetric"
+    if hold_x3_rim is None:
+        hold_x3_rim = symmetric
+    mirror = (float(tracer_stiffness) if mirror_stiffness is None else float(mirror_stiffness)) if symmetric else None
     start = quarter_turn_start(rest, turn)
     patches = tracer_patches(rest.vertices, contact_diameter_um)
-    tracers = tracer_constraints(patches, turn, tracer_stiffness, hold_x3_rim)
+    tracers = tracer_constraints(patches, turn, tracer_stiffness, bool(hold_x3_rim), mirror)
     minimize_kw.setdefault("max_evaluations", 60000)
     return PhaseSetup(rest, float(turn), start.x, patches.pulled(turn), tracers, False, patches, start,
                       float(tracer_stiffness), float(force_tol_pN), float(round_anisotropy),
-                      minimize_kw)
+                      minimize_kw, branch)
 
 
 #: the turned start is first relaxed with the pulled patches' separation held at these
@@ -719,3 +819,47 @@ def quarter_turn_zero_force(setup: PhaseSetup, descent_step_pN=1.0, held_fractio
             force_pN=float(zero.record["force_pN"]))
         out = out + [best] + new
     return out
+
+
+#: mirror-hold stiffnesses (pN/μm) of the softening ramp, stiffest first (the default hold
+#: is TRACER_STIFFNESS = 5e3)
+SOFTENING_STIFFNESSES = (5.0e3, 1.0e3, 3.0e2, 1.0e2, 3.0e1, 1.0e1, 3.0, 1.0, 0.3, 0.1, 0.0)
+
+
+def mirror_softening(setup: PhaseSetup, zero: PhaseState, stiffnesses=SOFTENING_STIFFNESSES,
+                     energy_tol_pNum=0.2, unit_pNum=1.0):
+    """How far the mirror hold can be softened before the zero-force state leaves the
+    symmetric branch (spec 2.4: the symmetric state is a constrained one).
+
+    From the zero-force state ``zero`` of a symmetric ``setup``, the state is relaxed at
+    zero force with the mirror stiffness lowered step by step (``stiffnesses``, pN/μm,
+    descending; 0 removes the hold), warm-started. A step *leaves the branch* when the
+    state becomes a cup (:data:`CUP_THRESHOLD`), fails another check, or its free energy
+    drops by more than energy_tol_pNum below the stiff state's (a snap). Returns a dict:
+    ``steps`` (stiffness_pN_per_um, asymmetry, energy above the stiff state in units of
+    unit_pNum, mirror holding force pN, on_branch), ``softest_on_branch_pN_per_um`` and
+    ``leaves_branch_at_pN_per_um`` (None if it never leaves)."""
+    if setup.branch != "symmetric":
+        raise ValueError("mirror_softening: needs the symmetric branch (the free one has no mirror hold)")
+    F_ref = _free(zero)
+    x = zero.x
+    steps, softest, leaves = [], None, None
+    for k in stiffnesses:
+        s = setup.with_mirror_stiffness(k)
+        s.branch = "free"       # report a cup instead of refusing the state
+        st = s.force([0.0], x, 0.0)[0]
+        asym = float(st.checks.get("asymmetry", math.nan))
+        dF = _free(st) - F_ref
+        hold = [c for c in st.record.get("constraints", []) if c["name"] == MIRROR_HOLD]
+        on = bool(st.ok and not is_cup(asym) and dF > -energy_tol_pNum)
+        steps.append(dict(stiffness_pN_per_um=float(k), asymmetry=asym, energy_change=dF / unit_pNum,
+                          alpha13=float(st.record["alpha13"]),
+                          mirror_holding_force_pN=float(hold[0]["holding_force_norm_pN"]) if hold else 0.0,
+                          on_branch=on, reasons=list(st.checks["reasons"])))
+        if not on:
+            leaves = float(k)
+            break
+        softest = float(k)
+        x = st.x
+    return dict(steps=steps, softest_on_branch_pN_per_um=softest, leaves_branch_at_pN_per_um=leaves,
+                cup_threshold=CUP_THRESHOLD, energy_tol_pNum=float(energy_tol_pNum))

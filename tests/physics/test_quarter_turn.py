@@ -8,9 +8,9 @@ import pytest
 
 from mesh_sim.mesh import biconcave_mesh, dihedral_fold_count, surface_area, triangle_angles_deg
 from mesh_sim.minimize import minimize
-from mesh_sim.quarter_turn import (equilibrium_checks, fit_rest_profile, linear_ks_start,
-                                   material_phase, quarter_turn_setup, quarter_turn_start,
-                                   quarter_turn_zero_force, tracer_patches)
+from mesh_sim.quarter_turn import (CUP_THRESHOLD, equilibrium_checks, fit_rest_profile, linear_ks_start,
+                                   material_phase, mirror_softening, quarter_turn_setup, quarter_turn_start,
+                                   quarter_turn_zero_force, tracer_patches, up_down_asymmetry)
 from mesh_sim.rest_state import build_rest_state
 from reduced_model.coefficients import FIXED_FITS
 
@@ -149,16 +149,24 @@ def test_without_tracers_the_cell_returns_to_the_rest_energy(rest, setup):
     assert free_energy_above_rest(rest, res.x) < 1e-3
 
 
-def test_direct_relaxation_falls_into_the_turned_rest_cell_and_the_checks_say_so(rest, setup):
+def test_direct_relaxation_falls_into_the_turned_rest_cell_and_the_checks_say_so(rest, setup, zero_path,
+                                                                                  free_zero):
     """Spec 2.4: the rest cell turned by 90° about x3 meets the same centroid constraints
-    at zero energy, so the state is a local minimum only. Relaxing the turned start with
-    the forces free lands there; the checks report it (thin axis on x1, pulled patches
-    not at the x1 extremes) — which is why the protocol holds the separation first."""
-    state = setup.force([0.0], setup.start_x)[0]
+    at zero energy, so the state is a local minimum only. On the free branch, relaxing the
+    turned start with the forces free lands there; the checks report it (thin axis on x1,
+    pulled patches not at the x1 extremes) — which is why the protocol holds the
+    separation first. The symmetric branch's extra holds (mirror, x3 rims) keep even the
+    direct relaxation in the quarter-turn basin: it lands on the protocol's zero-force state."""
+    free, _ = free_zero
+    state = free.force([0.0], free.start_x)[0]
     assert free_energy_above_rest(rest, state.x) < 0.01
     assert not state.ok
     assert state.checks["flipped"]
     assert not state.checks["pulled_at_extremes"]
+    direct = setup.force([0.0], setup.start_x)[0]
+    assert direct.ok
+    assert free_energy_above_rest(rest, direct.x) == pytest.approx(free_energy_above_rest(rest, zero_path[-1].x),
+                                                                   abs=1e-3)
 
 
 def test_checks_recognise_the_rest_cell_turned_by_90_degrees(rest, setup):
@@ -172,11 +180,85 @@ def test_checks_recognise_the_rest_cell_turned_by_90_degrees(rest, setup):
 
 def test_stretching_the_quarter_turn_keeps_it_in_the_basin(rest, setup, zero_path):
     """Force control above the zero-force state: α13 grows with the force, every state
-    passes the checks (up to the fold limit of this resolution, ~40 pN at N = 578)."""
+    passes the checks and stays mirror-symmetric (on the symmetric branch no fold up to
+    60 pN at N = 578; the free branch folded at 37.5 pN)."""
     states = setup.force([5.0, 10.0, 20.0], zero_path[-1].x, 0.0, max_substep_pN=5.0)
     a = [s.record["alpha13"] for s in states]
     assert all(s.ok for s in states), [s.checks["reasons"] for s in states]
     assert np.all(np.diff([zero_path[-1].record["alpha13"]] + a) > 0)
     for s in states:
         assert s.checks["thin_axis_class"] == "x2"
+        assert abs(s.checks["asymmetry"]) < 0.01
         assert s.record["L2_um"] < s.record["L3_um"] < s.record["L1_um"] or s.record["L2_um"] < s.record["L1_um"]
+
+
+# --- the two branches (spec 2.4: keep the mirror symmetry) ------------------------------
+@pytest.fixture(scope="module")
+def free_zero(rest):
+    free = quarter_turn_setup(rest, branch="free")
+    return free, quarter_turn_zero_force(free)[-1]
+
+
+def test_symmetric_branch_is_a_thin_mirror_symmetric_body_with_the_papers_barrier(rest, setup, zero_path):
+    """The default (symmetric) branch: the mirror hold keeps the midpoint of the two face
+    patches in x2 = 0 and the body thin along x2; its zero-force energy is the paper's
+    9e-18 J ≈ 0.14 μR0² at α13 ≈ −0.1 (measured 0.1402 at −0.0971, within 0.3 % on every CPU
+    target tried), holding forces below 0.5 pN (measured 0.31)."""
+    z = zero_path[-1]
+    assert setup.branch == "symmetric"
+    assert abs(z.checks["asymmetry"]) < 0.01 < CUP_THRESHOLD and not z.checks["cup"]
+    F = free_energy_above_rest(rest, z.x)
+    assert 0.12 <= F <= 0.16
+    assert -0.12 <= z.record["alpha13"] <= -0.07
+    assert z.checks["thin_axis_class"] == "x2"
+    assert z.record["L2_um"] < z.record["L1_um"] < z.record["L3_um"]
+    assert z.checks["max_holding_force_pN"] < 0.5
+    mirror = [c for c in z.record["constraints"] if c["name"].startswith("mirror")]
+    assert len(mirror) == 1 and mirror[0]["residual_um"] < 1e-4
+
+
+def test_free_branch_relaxes_into_a_cup_and_says_so(rest, zero_path, free_zero):
+    """Held by the tracer centroids alone the quarter turn pushes one face through the
+    other (spec 2.4): the face patches end on the same side of the body, its section looks
+    round by second moments (so the shape checks pass it) — only the up-down asymmetry
+    names it a cup. Its energy (≈ 0.09 μR0²) lies well below the symmetric branch's."""
+    free, z = free_zero
+    assert z.ok and z.checks["cup"] and z.checks["asymmetry"] > 3 * CUP_THRESHOLD
+    assert z.checks["thin_axis_class"] == "round"
+    fa, fb = free.faces
+    c = z.x[:, 1].mean()
+    off = sorted([z.x[fa, 1].mean() - c, z.x[fb, 1].mean() - c])
+    assert off[1] - off[0] > 2.5                      # the faces still ~3 um apart ...
+    assert abs(sum(off)) > 2.0                       # ... but both on one side: a cup
+    F_free = free_energy_above_rest(rest, z.x)
+    F_sym = free_energy_above_rest(rest, zero_path[-1].x)
+    assert 0.07 < F_free < 0.11 < F_sym
+    # the same state fails the symmetric branch's checks
+    strict = equilibrium_checks(z.x, free.pulled, z.record, rest.vertices, math.pi / 2, faces=free.faces,
+                                require_symmetric=True)
+    assert not strict["ok"] and any("cup" in r for r in strict["reasons"])
+
+
+def test_asymmetry_is_zero_for_mirror_images_and_flips_sign(rest, free_zero):
+    """The asymmetry of the rest disc is ~0; mirroring a cup (x2 → −x2) flips its sign."""
+    free, z = free_zero
+    p = tracer_patches(rest.vertices)
+    assert abs(up_down_asymmetry(rest.vertices, p.faces(0.0))) < 0.01
+    mirrored = z.x * np.array([1.0, -1.0, 1.0])
+    assert up_down_asymmetry(mirrored, free.faces) == pytest.approx(-up_down_asymmetry(z.x, free.faces), rel=1e-12)
+
+
+def test_mirror_hold_can_be_softened_a_thousandfold_before_the_state_leaves_the_branch(rest, setup, zero_path):
+    """Spec 2.4: the symmetric state is a constrained one. Softened from 5e3 pN/μm it stays
+    on the branch (asymmetry below the cup threshold, energy within 0.2 pN·μm) down to
+    1–10 pN/μm and snaps away below (measured: on the branch at 1 pN/μm, asymmetry −0.024;
+    at 0.3 pN/μm it falls to the turned rest disc, −0.14 μR0²)."""
+    soft = mirror_softening(setup, zero_path[-1], unit_pNum=MU_R0SQ)
+    assert soft["softest_on_branch_pN_per_um"] is not None and soft["softest_on_branch_pN_per_um"] <= 10.0
+    assert soft["leaves_branch_at_pN_per_um"] is not None and soft["leaves_branch_at_pN_per_um"] < 10.0
+    on = [s for s in soft["steps"] if s["on_branch"]]
+    assert all(abs(s["asymmetry"]) < CUP_THRESHOLD for s in on)
+    assert np.all(np.diff([s["asymmetry"] for s in on]) <= 1e-6)   # the asymmetry grows as the hold softens
+    last = soft["steps"][-1]
+    assert not last["on_branch"] and (last["energy_change"] < -0.05 or abs(last["asymmetry"]) > CUP_THRESHOLD
+                                      or last["reasons"])

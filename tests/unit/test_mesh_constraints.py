@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from mesh_sim.constraints import (CentroidAtPoint, CentroidOnAxis, CentroidOnPlane, ConstraintSet,
-                                  PatchForce, PullingForce, SeparationRestraint, centroid)
+                                  MidpointOnPlane, PatchForce, PullingForce, SeparationRestraint, centroid)
 from mesh_sim.energy import EnergyModel
 from mesh_sim.mesh import biconcave_mesh, scaled_to_area, sphere_mesh
 from mesh_sim.minimize import minimize
@@ -26,10 +26,11 @@ def _items(a, b):  # one of each kind
         CentroidOnAxis(a, [1, 0, 0], [0, 0.1, 0], 2e3),
         CentroidAtPoint(b, [-4.0, 0.2, 0.1], 1e3),
         CentroidOnPlane(a, [0.1, 1.0, 0.3], [0.0, 0.05, 0.0], 4e3),
+        MidpointOnPlane(a, b, [0.2, 1.0, -0.1], [0.0, 0.03, 0.0], 3e3),
     ]
 
 
-@pytest.mark.parametrize("k", range(6))
+@pytest.mark.parametrize("k", range(7))
 def test_restraint_gradients_match_central_differences(shape, k):
     m, x, a, b = shape
     cs = ConstraintSet([_items(a, b)[k]])
@@ -121,3 +122,28 @@ def test_minimizer_flags_a_folded_start_that_it_cannot_repair():
     assert not res.converged
     assert res.folded and res.n_folded_edges > 0
     assert "folded" in res.status
+
+
+def test_mirror_hold_acts_on_the_midpoint_only(shape):
+    """The mirror hold (spec 2.4) penalises the midpoint of two centroids off the plane, not
+    their separation: moving the two patches apart symmetrically along the normal costs
+    nothing, moving both the same way costs (k/2) δ²; the reported force is k |offset|."""
+    m, x, a, b = shape
+    y = x.copy()
+    ca, cb = centroid(y, a), centroid(y, b)
+    y[a] += [0.0, -0.5 * (ca + cb)[1], 0.0]
+    y[b] += [0.0, -0.5 * (ca + cb)[1], 0.0]          # midpoint now in x2 = 0
+    hold = MidpointOnPlane(a, b, [0, 1, 0], None, 2e3)
+    cs = ConstraintSet([hold])
+    assert cs.energy_gradient(y, np.zeros_like(y)) == pytest.approx(0.0, abs=1e-18)
+    apart = y.copy()
+    apart[a, 1] += 0.3
+    apart[b, 1] -= 0.3
+    assert cs.energy_gradient(apart, np.zeros_like(y)) == pytest.approx(0.0, abs=1e-18)
+    shifted = y.copy()
+    shifted[a, 1] += 0.01
+    shifted[b, 1] += 0.01
+    assert cs.energy_gradient(shifted, np.zeros_like(y)) == pytest.approx(0.5 * 2e3 * 0.01 ** 2, rel=1e-9)
+    rep = cs.report(shifted)[0]
+    assert rep["holding_force_norm_pN"] == pytest.approx(2e3 * 0.01, rel=1e-9)
+    assert rep["residual_um"] == pytest.approx(0.01, rel=1e-9)
