@@ -11,15 +11,21 @@
    separation (compression), in steps of ``phi0_compression_step_um``, until a state
    fails a check of spec 2.4 (thin axis no longer on x2, folds, …) or α13 falls below
    ``phi0_min_alpha13``.
-4. ``phi90_zero_force`` — the quarter-turn start on the rest surface (spec 2.4), relaxed
-   with the pulled-patch separation held, then the force lowered to zero in steps of
-   ``phi90_descent_step_pN`` (see :func:`mesh_sim.quarter_turn.quarter_turn_zero_force`).
+4. ``phi90_zero_force`` — the quarter-turn start on the rest surface (spec 2.4) on the
+   branch ``phi90_branch`` (``symmetric``, the default: the mirror hold of the face
+   patches and the x3 rims on the x3 axis; ``free``: the tracer centroids alone, which
+   relaxes into a cup), relaxed with the pulled-patch separation held, then the force
+   lowered to zero in steps of ``phi90_descent_step_pN`` (see
+   :func:`mesh_sim.quarter_turn.quarter_turn_zero_force`); on the symmetric branch the
+   mirror-softening test (:func:`mesh_sim.quarter_turn.mirror_softening`); with
+   ``both_branches`` the other branch's zero-force state as well, reported beside it.
 5. ``phi90_force`` — force control from the zero-force state up, steps of
-   ``phi90_force_step_pN`` up to ``phi90_max_force_pN`` or the first state that fails a
-   check (a fold).
+   ``phi90_force_step_pN``, until α13 reaches ``phi90_max_alpha13`` (0.25, the rule that
+   ends the tension branch: a fold point moves with rounding, a stated α13 does not), the
+   force ``phi90_max_force_pN`` or the first state that fails a check (reported).
 6. ``phi90_displacement`` — displacement control on both sides of the zero-force state:
    compression in steps of ``phi90_compression_step_um`` until the first state that fails a
-   check (the flip of the thin axis to x1), and ``phi90_tension_offsets_um`` above it.
+   check, and ``phi90_tension_offsets_um`` above it.
 7. ``analysis`` — free energies relative to rest in μR0², the energy-vs-work check along
    every protocol path, effective forces ∂F/∂α13, the fits, the comparison with the fixed
    fits.
@@ -51,11 +57,15 @@ by more than ``metastable_tol`` μR0²).
 - F1 (powers 2, 3, 4) to F(α13, 0), with relative residuals (weights 1/(F + 0.05)²,
   ``F1_relative_floor``): F spans 10⁻³ … 7 μR0² and an absolute fit is set by the largest
   energies alone;
-- F2 (0, 1) to F(α13, π/2) − F(α13, 0) where F(α13, 0) is a monotone cubic through the
+- F2: the F2 data are F(α13, π/2) − F(α13, 0), F(α13, 0) a monotone cubic through the
   φ = 0 *data* (:func:`phi0_energy_interpolant`; beyond them the fitted F1, joined
-  continuously, at most ``f1_extrapolation`` outside), on the π/2 states inside
-  ``F2_window`` (default −0.2 ≤ α13 ≤ 0.3: the range the dynamics visits and the default
-  mesh reaches; a linear fit of these curved data depends on its range);
+  continuously, at most ``f1_extrapolation`` outside). They are not straight (they rise to
+  a peak near α13 ≈ 0.04 and fall beyond), so *which* line is F2 is a choice
+  (``F2_construction``, spec 2.5, :func:`F2_lines`): ``tangent`` (default,
+  :func:`tangent_F2`) — the line that makes F1 + F2 stationary at the zero-force
+  quarter-turn state with its own energy; ``window`` — least squares over ``F2_window``
+  (default −0.11 … 0.05, near zero force); ``full`` — least squares over every state. All
+  three are stored in the summary (``F2_constructions``);
 - α12 (0..3) to the φ = 0 shapes;
 - f2, f3 (0, 1, 2, 4) to the ellipsoid factors of the ellipsoid with a2/a1 from the
   fitted α12(α13) and a3/a1 = (1 − α13)/(1 + α13), on a uniform grid over the φ = 0 range
@@ -76,12 +86,19 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from pipeline.fits import DEFAULT_POWERS, UNITS, fit_polynomial, max_curve_difference
+from pipeline.fits import DEFAULT_POWERS, UNITS, PolynomialFit, fit_polynomial, max_curve_difference
 from pipeline.potentials_file import Calibration, default_provenance
 from reduced_model.coefficients import FIXED_FITS
 
 PN_UM_TO_J = 1e-18
 FAMILIES = ("phi0", "phi90")
+#: the quarter-turn branches (mesh_sim.quarter_turn.PHI90_BRANCHES; not imported here so
+#: that the option check needs no numba)
+PHI90_BRANCHES = ("symmetric", "free")
+#: the straight lines F2 can be (spec 2.5, "Which straight line is F2"): ``tangent`` at the
+#: zero-force quarter-turn state (the default, see :func:`tangent_F2`), ``window`` the
+#: least-squares line over ``F2_window``, ``full`` over every π/2 state
+F2_CONSTRUCTIONS = ("tangent", "window", "full")
 MODE_CODES = {"force": 0, "displacement": 1}
 THIN_AXIS_CODES = {"x2": 0, "round": 1, "x1": 2, "tilted": 3}
 
@@ -93,7 +110,11 @@ DEFAULT_OPTIONS = dict(
     k_local=None,
     contact_diameter_um=2.0,
     tracer_stiffness=5.0e3,
-    hold_x3_rim=False,
+    phi90_branch="symmetric",
+    mirror_stiffness=None,
+    hold_x3_rim=None,
+    both_branches=False,
+    mirror_softening=True,
     force_tol_pN=1e-3,
     round_anisotropy=0.1,
     phi0_forces_pN=(0.0, 1.0, 2.5, 5.0, 7.5, 10.0, 15.0, 20.0, 25.0, 30.0, 40.0, 50.0, 60.0, 70.0,
@@ -104,11 +125,13 @@ DEFAULT_OPTIONS = dict(
     phi90_descent_step_pN=1.0,
     phi90_force_step_pN=2.5,
     phi90_max_force_pN=200.0,
+    phi90_max_alpha13=0.25,
     phi90_compression_step_um=0.1,
     phi90_max_compression_um=2.5,
     phi90_tension_offsets_um=(0.1, 0.2, 0.35, 0.5),
     f1_extrapolation=0.05,
-    F2_window=(-0.2, 0.3),
+    F2_construction="tangent",
+    F2_window=(-0.11, 0.05),
     weighting="spacing",
     F1_relative_floor=0.05,
     metastable_tol=0.005,
@@ -132,11 +155,47 @@ COLUMN_UNITS = {
     "metastable": "bool", "mode": "0 force control, 1 displacement control",
     "path": "index into parameters.summary.paths", "thin_axis": "0 x2, 1 round, 2 x1 (flipped), 3 tilted",
     "section_anisotropy": "1", "thin_axis_angle_deg": "deg", "material_phase_rad": "rad",
+    "asymmetry": "1 (x2 offset of the face patches' midpoint / L2)", "cup": "bool",
     "pulled_extreme_fraction_plus": "1", "pulled_extreme_fraction_minus": "1",
     "pulled_gap_plus_um": "um", "pulled_gap_minus_um": "um",
     "n_evaluations": "1", "dF_dalpha13_work_muR0sq": "mu*R0^2", "F2_data_muR0sq": "mu*R0^2", "f2_direct": "1", "f3_direct": "1",
     "reasons": "text",
 }
+
+
+#: the source that computes a calibration (relative to the project root): the mesh modules
+#: a calibration runs (not the Mills validation, the NumPy reference energy or the φ-grid
+#: study) and the calibration's own modules. Its hash goes into every potentials file's
+#: provenance (``code_sha256``); a test refuses a shipped file made by other code.
+CALIBRATION_CODE = tuple(f"mesh_sim/{m}.py" for m in ("constraints", "energy", "mesh", "minimize",
+                                                      "presets", "quarter_turn", "rest_state", "stretch")) + \
+    ("pipeline/calibration.py", "pipeline/fits.py", "reduced_model/shape_factors.py")
+
+
+def calibration_code_files() -> list:
+    """The source files of :data:`CALIBRATION_CODE` (Paths, sorted)."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    files = []
+    for item in CALIBRATION_CODE:
+        p = root / item
+        files += sorted(p.glob("*.py")) if p.is_dir() else [p]
+    return sorted(files, key=lambda f: f.relative_to(root).as_posix())
+
+
+def calibration_code_sha256() -> str:
+    """SHA-256 over the calibration code (:data:`CALIBRATION_CODE`): each file's path
+    relative to the project root and its bytes, line ends normalised to LF."""
+    import hashlib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for f in calibration_code_files():
+        h.update(f.relative_to(root).as_posix().encode() + b"\0")
+        h.update(f.read_bytes().replace(b"\r\n", b"\n") + b"\0")
+    return h.hexdigest()
 
 
 def energy_unit_pNum(shear_modulus=6.0, area=135.0):
@@ -182,6 +241,9 @@ def _options(options):
                 raise ValueError(f"powers[{name!r}]={p}: distinct integer powers in 0..8 are required")
             powers[name] = tuple(sorted(p))
     opts["powers"] = powers
+    if opts.get("F2_construction", "tangent") == "tangent" and tuple(powers["F2"]) != (0, 1):
+        raise ValueError(f"powers[F2]={tuple(powers['F2'])}: the tangent construction of F2 (the default) is a "
+                         f"straight line (powers 0, 1); a higher degree needs F2_construction 'full' or 'window'")
     for key in ("phi0_compression_step_um", "phi0_max_compression_um", "phi90_descent_step_pN",
                 "phi90_force_step_pN", "phi90_compression_step_um", "force_tol_pN", "tracer_stiffness",
                 "contact_diameter_um", "metastable_tol", "jump_tol"):
@@ -193,6 +255,13 @@ def _options(options):
         raise ValueError(f"F2_window={opts['F2_window']!r}: (lo, hi) with lo < hi is required")
     opts["F2_window"] = (float(win[0]), float(win[1]))
     _check_number("phi90_max_force_pN", opts["phi90_max_force_pN"], 0.0)
+    _check_number("phi90_max_alpha13", opts["phi90_max_alpha13"], -0.5, 1.0)
+    if opts["F2_construction"] not in F2_CONSTRUCTIONS:
+        raise ValueError(f"F2_construction={opts['F2_construction']!r}: accepted {', '.join(F2_CONSTRUCTIONS)}")
+    if opts["phi90_branch"] not in PHI90_BRANCHES:
+        raise ValueError(f"phi90_branch={opts['phi90_branch']!r}: accepted {', '.join(PHI90_BRANCHES)}")
+    if opts["mirror_stiffness"] is not None:
+        _check_number("mirror_stiffness", opts["mirror_stiffness"], 0.0, lo_open=True, unit="pN/um")
     _check_number("round_anisotropy", opts["round_anisotropy"], 0.0, 1.0)
     if opts["F1_relative_floor"] is not None:
         _check_number("F1_relative_floor", opts["F1_relative_floor"], 0.0, lo_open=True)
@@ -296,6 +365,7 @@ def _row(state, family, path, unit, F_rest):
         "section_anisotropy": float(c["section_anisotropy"]),
         "thin_axis_angle_deg": float(c["thin_axis_angle_deg"]),
         "material_phase_rad": float(c.get("material_phase_rad", math.nan)),
+        "asymmetry": float(c.get("asymmetry", math.nan)), "cup": bool(c.get("cup", False)),
         "pulled_extreme_fraction_plus": float(fr[0]), "pulled_extreme_fraction_minus": float(fr[1]),
         "pulled_gap_plus_um": float(c["pulled_gap_um"][0]), "pulled_gap_minus_um": float(c["pulled_gap_um"][1]),
         "n_evaluations": int(r.get("n_evaluations_total", conv.get("n_evaluations", 0))),
@@ -550,8 +620,68 @@ def phi0_energy_interpolant(a0, F0, F1_fit):
     return F
 
 
-def _fits(phi0_rows, phi90_rows, opts):
-    """F1, α12, f2, f3 from the φ = 0 rows; F2 from the π/2 rows (see the module doc)."""
+def tangent_F2(F1, a_star, F_star, x_range=None, data=None):
+    """The tangent construction of F2 (spec 2.5 (b)) as a fit record: the straight line
+    c0 + c1 α13 for which F1 + F2 is stationary at the zero-force quarter-turn state a*
+    with the state's own energy, c1 = −F1′(a*), c0 = F(a*, π/2) − F1(a*) − c1 a*.
+
+    F1: the fitted F1 (a PolynomialFit; its covariance is propagated to c0, c1); a_star
+    (α13) and F_star (μR0²): the zero-force state; x_range: the α13 range to state (default
+    a* alone); data: optional (α13, F2 data) arrays for the RMS residual of the line.
+    With the paper's a* = −0.1, F* = 0.138 it gives ≈ 0.17 + 0.76 α13 (its 0.2 + 0.8 α13)."""
+    a = float(a_star)
+    pw = np.array(F1.powers, dtype=float)
+    c1 = -float(F1.derivative(a))
+    c0 = float(F_star) - float(F1(a)) - c1 * a
+    # dc1/dc_k = −k a^(k−1), dc0/dc_k = (k − 1) a^k
+    J = np.stack([(pw - 1.0) * a ** pw, -pw * a ** np.maximum(pw - 1.0, 0.0)])
+    cov = J @ np.asarray(F1.covariance) @ J.T
+    rms, n = 0.0, 1
+    if data is not None and len(data[0]):
+        x, y = (np.asarray(v, dtype=float) for v in data)
+        rms, n = float(np.sqrt(np.mean((c0 + c1 * x - y) ** 2))), int(len(x))
+    rng = (a, a) if x_range is None else (float(x_range[0]), float(x_range[1]))
+    return PolynomialFit("F2", (0, 1), np.array([c0, c1]), cov, rms, rng, n, UNITS["F2"])
+
+
+def F2_lines(rows, F1, zero, opts):
+    """All three constructions of F2 (spec 2.5, :data:`F2_CONSTRUCTIONS`) from the π/2 rows
+    that carry F2 data (``F2_data_muR0sq``): ``full``, least squares over every row;
+    ``window``, over the rows inside ``opts['F2_window']``; ``tangent``
+    (:func:`tangent_F2`) at the zero-force state ``zero`` = (α13, F μR0²), its residual
+    taken over the window rows. Least squares use ``opts['powers']['F2']``; the tangent is a
+    line and refuses other powers. Returns ({name: PolynomialFit}, {name: rows used})."""
+    powers = opts["powers"]["F2"]
+    if not rows:
+        raise ValueError("no valid quarter-turn state lies inside the phi = 0 alpha13 range; F2 cannot be fitted")
+    w_lo, w_hi = opts["F2_window"]
+    window = [r for r in rows if w_lo <= r["alpha13"] <= w_hi]
+    lines, used = {}, {"full": list(rows), "window": window}
+    for name, sel in (("full", rows), ("window", window)):
+        if len(sel) < len(powers) + 1:
+            if name == opts["F2_construction"]:
+                raise ValueError(f"only {len(sel)} valid quarter-turn states lie inside the {name} range "
+                                 f"(F2 window [{w_lo:g}, {w_hi:g}]); F2 cannot be fitted")
+            continue
+        a = np.array([r["alpha13"] for r in sel])
+        y = np.array([r["F2_data_muR0sq"] for r in sel])
+        w = spacing_weights(a) if opts["weighting"] == "spacing" else None
+        lines[name] = fit_polynomial("F2", a, y, powers, weights=w, units=UNITS["F2"])
+    if tuple(powers) == (0, 1):
+        a_all = [r["alpha13"] for r in rows]
+        lines["tangent"] = tangent_F2(F1, zero[0], zero[1], (min(a_all), max(a_all)),
+                                      ([r["alpha13"] for r in window], [r["F2_data_muR0sq"] for r in window]))
+        used["tangent"] = list(rows)
+    elif opts["F2_construction"] == "tangent":
+        raise ValueError(f"powers[F2]={tuple(powers)}: the tangent construction is a straight line (powers 0, 1); "
+                         f"a higher degree needs F2_construction 'full' or 'window'")
+    return lines, used
+
+
+def _fits(phi0_rows, phi90_rows, opts, zero):
+    """F1, α12, f2, f3 from the φ = 0 rows; F2 from the π/2 rows by the construction
+    ``opts['F2_construction']`` (see the module doc); zero = (α13, F μR0²) of the
+    zero-force quarter-turn state (for the tangent construction)."""
     from reduced_model.shape_factors import ellipsoid_factors, ellipsoid_factors_from_alphas
 
     powers = opts["powers"]
@@ -585,27 +715,21 @@ def _fits(phi0_rows, phi90_rows, opts):
         if r["L1_um"] > r["L2_um"]:
             d = ellipsoid_factors(0.5 * r["L1_um"], 0.5 * r["L2_um"], 0.5 * r["L3_um"])
             r["f2_direct"], r["f3_direct"] = float(d.f2), float(d.f3)
-    # F2 = F(α13, π/2) − F(α13, 0) on the π/2 states inside the φ = 0 range, extended by
+    # F2 data = F(α13, π/2) − F(α13, 0) on the π/2 states inside the φ = 0 range, extended by
     # f1_extrapolation on each side (F(α13, 0) there from the fitted F1, joined to the data:
-    # it lets the zero-force quarter-turn state in when φ = 0 compression stops short of
-    # it), and inside the window F2_window (the α13 range the fit is meant for)
+    # it lets the zero-force quarter-turn state in when φ = 0 compression stops short of it)
     ext = float(opts["f1_extrapolation"])
-    w_lo, w_hi = (float(v) for v in opts["F2_window"])
-    sel = [r for r in phi90_rows if max(lo - ext, w_lo) <= r["alpha13"] <= min(hi + ext, w_hi)]
-    if len(sel) < len(powers["F2"]) + 1:
-        raise ValueError(f"only {len(sel)} valid quarter-turn states lie inside the phi = 0 alpha13 range "
-                         f"[{lo:.3f}, {hi:.3f}] and the F2 window [{w_lo:g}, {w_hi:g}]; F2 cannot be fitted")
-    a90 = np.array([r["alpha13"] for r in sel])
+    usable = [r for r in phi90_rows if lo - ext <= r["alpha13"] <= hi + ext]
     F_phi0 = phi0_energy_interpolant(a0, F0, fits["F1"])
-    y90 = np.array([r["energy_muR0sq"] for r in sel]) - F_phi0(a90)
-    w90 = spacing_weights(a90) if opts["weighting"] == "spacing" else None
-    fits["F2"] = fit_polynomial("F2", a90, y90, powers["F2"], weights=w90, units=UNITS["F2"])
+    for r in usable:
+        r["F2_data_muR0sq"] = float(r["energy_muR0sq"] - F_phi0(r["alpha13"]))
+    lines, used = F2_lines(usable, fits["F1"], zero, opts)
+    fits["F2"] = lines[opts["F2_construction"]]
     for r in phi0_rows:
         r["fitted"] = True
-    for r in sel:
+    for r in used[opts["F2_construction"]]:
         r["fitted"] = True
-        r["F2_data_muR0sq"] = float(r["energy_muR0sq"] - F_phi0(r["alpha13"]))
-    return {n: fits[n] for n in ("F1", "F2", "alpha12", "f2", "f3")}, derived
+    return {n: fits[n] for n in ("F1", "F2", "alpha12", "f2", "f3")}, derived, lines
 
 
 def _direct_factor_comparison(fits, phi0_rows):
@@ -710,7 +834,7 @@ def _columns(rows):
         vals = [r[key] for r in rows]
         if key == "reasons":
             out[key] = np.array([v.encode("utf-8") for v in vals], dtype="S") if vals else np.zeros(0, "S1")
-        elif key in ("converged", "valid", "fitted", "metastable"):
+        elif key in ("converged", "valid", "fitted", "metastable", "cup"):
             out[key] = np.array(vals, dtype=bool)
         elif key in ("mode", "path", "thin_axis", "n_folded_edges", "n_sharp_edges", "n_evaluations"):
             out[key] = np.array(vals, dtype=np.int64)
@@ -719,10 +843,11 @@ def _columns(rows):
     return out
 
 
-def _fit_summary(fits, rows0, rows90):
+def _fit_summary(fits, rows0, rows90, lines, construction):
     """Everything in the summary that depends on the fits: the comparison with the fixed
     fits (curves over each fit's range; F1 also over 0.05–0.3), the minimum of F1 + F2
-    the calibrated set implies, the direct ellipsoid factors, the effective forces."""
+    the calibrated set implies, the direct ellipsoid factors, the effective forces, and
+    every F2 construction (``F2_constructions``: each line, and which one the set uses)."""
     from reduced_model.coefficients import CoefficientSet
 
     vs_fixed = {name: _fixed_comparison(fits[name], FIXED_FITS.functions()[name], *fits[name].x_range)
@@ -741,7 +866,19 @@ def _fit_summary(fits, rows0, rows90):
         "effective_forces": _effective_force_comparison(fits, rows0, rows90),
         "F2_points_with_extrapolated_F1": int(sum(1 for r in rows90 if r["fitted"] and not lo <= r["alpha13"] <= hi)),
         "n_fitted": {"phi0": int(sum(r["fitted"] for r in rows0)), "phi90": int(sum(r["fitted"] for r in rows90))},
+        "F2_construction": construction,
+        "F2_constructions": {name: dict(fit.as_dict(), **_min_with_F2(fits, fit)) for name, fit in lines.items()},
     }
+
+
+def _min_with_F2(fits, F2):
+    """The minimum of F1 + F2 (α13, μR0²) for another F2 line with the set's other fits."""
+    from reduced_model.coefficients import CoefficientSet
+
+    cs = CoefficientSet("calibrated", fits["F1"].polynomial(), F2.polynomial(),
+                        *(fits[k].polynomial() for k in ("alpha12", "f2", "f3")))
+    a, F = fixed_fit_barrier(cs)
+    return dict(min_F1_plus_F2=dict(alpha13=a, energy_muR0sq=F))
 
 
 def _opts_from(calibration, overrides):
@@ -764,8 +901,8 @@ def refit(calibration: Calibration, **options) -> Calibration:
     fit-dependent summary updated, and the options recorded."""
     import copy
 
-    allowed = {"powers", "weighting", "F2_window", "f1_extrapolation", "f_grid_points", "F1_relative_floor",
-               "command", "scene"}
+    allowed = {"powers", "weighting", "F2_window", "F2_construction", "f1_extrapolation", "f_grid_points",
+               "F1_relative_floor", "command", "scene"}
     bad = sorted(set(options) - allowed)
     if bad:
         raise ValueError(f"refit: option {bad[0]!r} needs new equilibria (run calibrate); refit accepts "
@@ -787,14 +924,15 @@ def refit(calibration: Calibration, **options) -> Calibration:
     pick = lambda fam: sorted((r for r in rows[fam] if r["valid"] and not r["metastable"]),  # noqa: E731
                               key=lambda r: r["alpha13"])
     rows0, rows90 = pick("phi0"), pick("phi90")
-    fits, derived = _fits(rows0, rows90, opts)
+    z = (calibration.parameters.get("summary", {}) or {}).get("quarter_turn_zero_force", {}) or {}
+    fits, derived, lines = _fits(rows0, rows90, opts, (z.get("alpha13"), z.get("energy_muR0sq")))
     for fam in FAMILIES:
         for key in ("fitted", "F2_data_muR0sq", "f2_direct", "f3_direct"):
             dtype = eq[fam][key].dtype if key in eq[fam] else (bool if key == "fitted" else np.float64)
             eq[fam][key] = np.array([r[key] for r in rows[fam]], dtype=dtype)
     params = copy.deepcopy(calibration.parameters)
     summary = dict(params.get("summary", {}) or {})
-    summary.update(_jsonable(_fit_summary(fits, rows0, rows90)))
+    summary.update(_jsonable(_fit_summary(fits, rows0, rows90, lines, opts["F2_construction"])))
     zero = dict(summary.get("quarter_turn_zero_force", {}) or {})
     zero["calibrated_min_F1_plus_F2"] = summary["calibrated_min_F1_plus_F2"]
     summary["quarter_turn_zero_force"] = zero
@@ -807,6 +945,8 @@ def refit(calibration: Calibration, **options) -> Calibration:
                               f"pipeline.calibration.refit({calibration.source or 'calibration'}, {options})",
                               scene=options.get("scene", ""))
     prov["refit_of"] = dict(calibration.provenance or {})
+    prov["code_sha256"] = calibration_code_sha256()
+    prov["code_files"] = list(CALIBRATION_CODE)
     return Calibration(fits=fits, alpha13_max=calibration.alpha13_max, equilibria=eq,
                        equilibria_units=copy.deepcopy(calibration.equilibria_units), mesh=calibration.mesh,
                        parameters=params, provenance=_jsonable(prov), source=calibration.source)
@@ -851,7 +991,7 @@ def calibrate(n_vertices=None, shear_modulus=6.0, bending_rigidity=0.2, area=135
     comparison with the fixed fits and the timings by stage (s).
     """
     from mesh_sim.mesh import MAX_VERTICES, MIN_VERTICES
-    from mesh_sim.quarter_turn import phi0_setup, quarter_turn_setup, quarter_turn_zero_force
+    from mesh_sim.quarter_turn import mirror_softening, phi0_setup
     from mesh_sim.rest_state import build_rest_state
 
     given = set(options) | ({"n_vertices"} if n_vertices is not None else set())
@@ -906,10 +1046,17 @@ def calibrate(n_vertices=None, shear_modulus=6.0, bending_rigidity=0.2, area=135
 
         # ---- φ = π/2 ------------------------------------------------------------------
         with timer("phi90_zero_force"):
-            p90 = quarter_turn_setup(rest, hold_x3_rim=bool(opts["hold_x3_rim"]), **common)
-            descent = quarter_turn_zero_force(p90, opts["phi90_descent_step_pN"])
+            branch = opts["phi90_branch"]
+            p90, descent = phi90_zero_force_state(rest, opts, common, branch)
             idx90 = phi90.add_path("phi90_descent", descent, unit, F_rest)
             held, zero = descent[0], descent[-1]
+            branches = {branch: zero_force_record(p90, zero, F_rest, unit)}
+            if opts["mirror_softening"] and branch == "symmetric" and zero.ok:
+                branches[branch]["mirror_softening"] = mirror_softening(p90, zero, unit_pNum=unit)
+            if opts["both_branches"]:
+                other = PHI90_BRANCHES[1 - PHI90_BRANCHES.index(branch)]
+                p_o, d_o = phi90_zero_force_state(rest, opts, common, other)
+                branches[other] = zero_force_record(p_o, d_o[-1], F_rest, unit)
         with timer("phi90_force"):
             # from the (settled) zero-force state, so that the force-control branch is the
             # lowest one even where the descent ran on a metastable branch (N = 2500)
@@ -920,8 +1067,10 @@ def calibrate(n_vertices=None, shear_modulus=6.0, bending_rigidity=0.2, area=135
             # first 2.5 pN at N = 578), and the work integral needs them
             fine = [f for f in np.arange(0.5, first - 1e-9, 0.5) if f > f_zero]
             forces = fine + list(np.arange(first, float(opts["phi90_max_force_pN"]) + 1e-9, fstep))
-            states = p90.force(forces, zero.x, f_zero, max_substep_pN=fstep, stop_when_invalid=True) \
-                if forces else []
+            # the tension branch ends where the protocol says (a stated α13), not where a
+            # fold happens to come: a fold point moves with the last bits of a sum
+            states = p90.force(forces, zero.x, f_zero, max_substep_pN=fstep, stop_when_invalid=True,
+                               max_alpha13=float(opts["phi90_max_alpha13"])) if forces else []
             phi90.add_path("phi90_force", states, unit, F_rest, ref=idx90[-1])
         with timer("phi90_displacement"):
             d0 = p90.separation(zero.x)
@@ -940,9 +1089,9 @@ def calibrate(n_vertices=None, shear_modulus=6.0, bending_rigidity=0.2, area=135
             seg0, snaps0, int0 = _analyse_family(phi0, unit, opts)
             seg90, snaps90, int90 = _analyse_family(phi90, unit, opts)
             rows0, rows90 = _fit_rows(phi0), _fit_rows(phi90)
-            fits, derived = _fits(rows0, rows90, opts)
-            fsum = _fit_summary(fits, rows0, rows90)
             zrow = phi90.rows[idx90[-1]]
+            fits, derived, lines = _fits(rows0, rows90, opts, (zrow["alpha13"], zrow["energy_muR0sq"]))
+            fsum = _fit_summary(fits, rows0, rows90, lines, opts["F2_construction"])
             fixed_a, fixed_F = fixed_fit_barrier(FIXED_FITS)
             hold = [r["max_holding_force_pN"] for r in phi90.rows if r["valid"]]
             summary = {
@@ -970,7 +1119,13 @@ def calibrate(n_vertices=None, shear_modulus=6.0, bending_rigidity=0.2, area=135
                                     for it in zero.record["constraints"] if "holding_force_norm_pN" in it],
                     fixed_fits_min_F1_plus_F2=dict(alpha13=fixed_a, energy_muR0sq=fixed_F),
                     calibrated_min_F1_plus_F2=fsum["calibrated_min_F1_plus_F2"],
-                    ratio_to_fixed_fits=zrow["energy_muR0sq"] / fixed_F),
+                    ratio_to_fixed_fits=zrow["energy_muR0sq"] / fixed_F,
+                    asymmetry=zrow["asymmetry"], cup=zrow["cup"], branch=branch),
+                "phi90_branch": branch,
+                "phi90_branches": branches,
+                "phi90_tension_stop": dict(rule=(states[-1].record.get("stopped_by") if states else None),
+                                           max_alpha13=float(opts["phi90_max_alpha13"]),
+                                           max_force_pN=float(opts["phi90_max_force_pN"])),
                 "displacement_zero_crossing": _zero_crossing(phi90, ("phi90_compression", "phi90_tension")),
                 "holding_forces_pN": dict(max=float(max(hold)) if hold else math.nan,
                                           median=float(np.median(hold)) if hold else math.nan),
@@ -1021,9 +1176,36 @@ def calibrate(n_vertices=None, shear_modulus=6.0, bending_rigidity=0.2, area=135
                                   + (f", preset={preset!r})" if preset else ")"))
     provenance = default_provenance(command=command, scene=opts["scene"])
     provenance["preset"] = preset or ""
+    provenance["code_sha256"] = calibration_code_sha256()
+    provenance["code_files"] = list(CALIBRATION_CODE)
     return Calibration(fits=fits, alpha13_max=FIXED_FITS.alpha13_max, equilibria=equilibria,
                        equilibria_units=units, mesh=mesh, parameters=parameters,
                        provenance=provenance, source=f"calibration N={n}")
+
+
+def phi90_zero_force_state(rest, opts, common, branch):
+    """The quarter-turn setup of one branch ('symmetric' or 'free', spec 2.4) and the path
+    to its zero-force state (:func:`mesh_sim.quarter_turn.quarter_turn_zero_force`; the
+    last state is the zero-force one)."""
+    from mesh_sim.quarter_turn import quarter_turn_setup, quarter_turn_zero_force
+
+    p90 = quarter_turn_setup(rest, hold_x3_rim=opts["hold_x3_rim"], branch=branch,
+                             mirror_stiffness=opts["mirror_stiffness"], **common)
+    return p90, quarter_turn_zero_force(p90, opts["phi90_descent_step_pN"])
+
+
+def zero_force_record(setup, state, F_rest, unit):
+    """What a user needs of a branch's zero-force state: α13, F (μR0², J), L1–L3 (μm), the
+    up-down asymmetry and whether it is a cup, the checks, and the holding force of every
+    restraint (pN)."""
+    r = state.record
+    F = (float(r["free_energy_pNum"]) - F_rest) / unit
+    return dict(branch=setup.branch, alpha13=float(r["alpha13"]), energy_muR0sq=F, energy_J=F * unit * PN_UM_TO_J,
+                L1_um=float(r["L1_um"]), L2_um=float(r["L2_um"]), L3_um=float(r["L3_um"]),
+                asymmetry=float(state.checks.get("asymmetry", math.nan)), cup=bool(state.checks.get("cup", False)),
+                valid=bool(state.ok), reasons=list(state.checks["reasons"]), force_pN=float(r["force_pN"]),
+                holding_forces=[{k: it[k] for k in ("name", "holding_force_norm_pN", "residual_um")}
+                                for it in r.get("constraints", []) if "holding_force_norm_pN" in it])
 
 
 def _preset_record(preset, given):

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import time
 
-from reduced_model.coefficients import FUNCTION_NAMES, CoefficientSet
+from reduced_model.coefficients import FIXED_FITS, FUNCTION_NAMES, CoefficientSet
 
 #: shear rates (γ̇*) at which the TT frequency and swinging are compared by default
 DEFAULT_SHEAR_RATES = (0.05, 0.1, 0.3, 1.0)
@@ -148,4 +148,42 @@ def ratios(result: dict, numerator: str, denominator: str) -> dict:
     for key in ("shear_rate_tb", "shear_rate_tt"):
         a, b = result[numerator].get(key), result[denominator].get(key)
         out[key] = a / b if a is not None and b else None
+    return out
+
+
+def F2_construction_sets(calibration) -> dict:
+    """One coefficient set per F2 construction stored in a calibration's summary
+    (``F2_constructions``, spec 2.5: tangent, window, full), each with the calibration's
+    F1, α12, f2, f3: {construction: CoefficientSet}. Empty for files without them."""
+    import dataclasses
+
+    from reduced_model.coefficients import Polynomial
+
+    base = calibration.coefficient_set()
+    lines = (calibration.parameters.get("summary", {}) or {}).get("F2_constructions", {}) or {}
+    out = {}
+    for name, d in lines.items():
+        powers = tuple(int(k) for k in d["powers"])
+        values = tuple(float(v) for v in d["coefficients_lowest_power_first"])
+        out[name] = dataclasses.replace(base, name=f"calibrated, F2 {name}",
+                                        F2=Polynomial(powers, values, tuple(float(s) for s in d["stderr"])))
+    return out
+
+
+def F2_construction_transitions(calibration, eta_in: float = 0.5, potential: str = "F0",
+                                tol: float = 1e-4, progress=None) -> dict:
+    """γ̇*_tb and γ̇*_tt (η_in*, barrier form) that each F2 construction of a calibration
+    gives, and their ratios to the fixed fits': {construction or 'fixed_fits':
+    {shear_rate_tb, shear_rate_tt, ratio_tb, ratio_tt, F2 (coefficients)}}."""
+    sets = dict(F2_construction_sets(calibration))
+    sets["fixed_fits"] = FIXED_FITS
+    res = compare(sets, eta_in, potential, [], tol=tol, progress=progress)
+    fixed = res["fixed_fits"]
+    out = {}
+    for name, rec in res.items():
+        out[name] = dict(shear_rate_tb=rec["shear_rate_tb"], shear_rate_tt=rec["shear_rate_tt"],
+                         F2=rec["coefficients"]["F2"]["coefficients"], errors=rec["errors"])
+        for key, short in (("shear_rate_tb", "ratio_tb"), ("shear_rate_tt", "ratio_tt")):
+            a, b = rec[key], fixed[key]
+            out[name][short] = a / b if a is not None and b else None
     return out

@@ -34,6 +34,8 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 FUNCTIONS = ("F1", "F2", "alpha12", "f2", "f3")
+PHI90_BRANCHES = ("symmetric", "free")             # pipeline.calibration.PHI90_BRANCHES (fast CLI start)
+F2_CONSTRUCTIONS = ("tangent", "window", "full")   # pipeline.calibration.F2_CONSTRUCTIONS
 MESH_PRESETS = ("fast", "standard", "precise")   # mesh_sim.presets.PRESET_NAMES (not imported here: fast CLI start)
 LABELS = {"F1": r"$F_1^*$ ($\mu R_0^2$)", "F2": r"$F_2^*$ ($\mu R_0^2$)", "alpha12": r"$\alpha_{12}$",
           "f2": r"$f_2$", "f3": r"$f_3$"}
@@ -69,6 +71,18 @@ def register(subparsers) -> None:
     c.add_argument("--powers", action="append", default=[], metavar="NAME=P,P,...",
                    help="fit powers of one function (F1, F2, alpha12, f2, f3), e.g. F2=0,1,2; repeatable "
                         "(default: the fixed fits' powers)")
+    c.add_argument("--phi90-branch", choices=PHI90_BRANCHES, default="symmetric",
+                   help="quarter-turn branch (spec 2.4): symmetric = mirror hold of the face patches and the "
+                        "x3 rims on the x3 axis (default); free = tracer centroids alone (relaxes into a cup)")
+    c.add_argument("--both-branches", action="store_true",
+                   help="also relax the other branch's zero-force state and report it beside the one used")
+    c.add_argument("--f2", choices=F2_CONSTRUCTIONS, default="tangent",
+                   help="which straight line is F2 (spec 2.5): tangent at the zero-force quarter-turn state "
+                        "(default), window = least squares over --f2-window, full = over every pi/2 state")
+    c.add_argument("--f2-window", nargs=2, type=finite_float, default=None, metavar=("LO", "HI"),
+                   help="alpha13 window of the window construction (default -0.11 0.05, near zero force)")
+    c.add_argument("--no-transitions", action="store_true",
+                   help="skip gamma*_tb, gamma*_tt of each F2 construction (eta_in* = 0.5, F0; ~5 s)")
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.set_defaults(handler=run_calibrate, printer=print_calibrate)
 
@@ -125,6 +139,11 @@ def _command_line(args, out):
         parts.append("--no-local-area")
     for item in args.powers:
         parts += ["--powers", item]
+    parts += ["--phi90-branch", args.phi90_branch, "--f2", args.f2]
+    if args.f2_window:
+        parts += ["--f2-window", f"{args.f2_window[0]:g}", f"{args.f2_window[1]:g}"]
+    if args.both_branches:
+        parts.append("--both-branches")
     if args.preset:
         parts += ["--preset", args.preset]
     return " ".join(parts)
@@ -143,7 +162,12 @@ def calibration_report(cal, path=None) -> dict:
     out = {
         "n_vertices": cal.parameters.get("n_vertices"),
         "preset": (s.get("preset") or {}).get("name"),
+        "phi90_branch": s.get("phi90_branch", zero.get("branch")),
         "quarter_turn_zero_force": zero,
+        "phi90_branches": s.get("phi90_branches"),
+        "phi90_tension_stop": s.get("phi90_tension_stop"),
+        "F2_construction": s.get("F2_construction"),
+        "F2_constructions": s.get("F2_constructions"),
         "fits": fits,
         "vs_fixed_fits": s.get("vs_fixed_fits"),
         "direct_ellipsoid_factors": s.get("direct_ellipsoid_factors"),
@@ -172,23 +196,37 @@ def run_calibrate(args) -> dict:
         raise ValueError(f"--out {str(out)!r}: is a directory; give a file name such as calibration.h5")
     names = {"n_vertices": "--vertices", "shear_modulus": "--shear-modulus",
              "bending_rigidity": "--bending-rigidity", "area": "--area", "volume": "--volume"}
+    extra = {}
+    if args.f2_window:
+        extra["F2_window"] = tuple(args.f2_window)
     try:
         cal = calibrate(args.vertices, args.shear_modulus, args.bending_rigidity, args.area, args.volume,
                         progress=True, preset=args.preset, seed=args.seed, local_area=not args.no_local_area,
-                        powers=powers or None, command=_command_line(args, out))
+                        powers=powers or None, command=_command_line(args, out), phi90_branch=args.phi90_branch,
+                        both_branches=args.both_branches, F2_construction=args.f2, **extra)
     except ValueError as exc:
         msg = str(exc)
         for key, flag in names.items():
             if msg.startswith(key + "="):
                 msg = flag + msg[len(key):]
                 break
-        if msg.startswith("powers["):
+        if msg.startswith("powers[F2]=") and "tangent" in msg:
+            msg = "--powers F2: " + msg[len("powers[F2]="):].replace("F2_construction", "--f2")
+        elif msg.startswith("powers["):
             msg = "--powers " + msg
         if msg.startswith("preset="):
             msg = "--preset " + msg[len("preset="):]
+        if msg.startswith("F2_window="):
+            msg = "--f2-window " + msg[len("F2_window="):]
         raise ValueError(msg) from None
     write_potentials(out, cal)
-    return calibration_report(cal, out)
+    report = calibration_report(cal, out)
+    if not args.no_transitions:
+        from pipeline.comparison import F2_construction_transitions
+
+        report["F2_construction_transitions"] = dict(
+            eta_in=0.5, potential="F0", results=F2_construction_transitions(cal, 0.5, "F0"))
+    return report
 
 
 def _fmt(v, spec=".4g"):
@@ -209,6 +247,8 @@ def print_calibrate(result: dict) -> None:
           f"{_fmt(z.get('fixed_fits_min_F1_plus_F2', {}).get('alpha13'))})")
     print(f"  section {z.get('thin_axis')} (anisotropy {_fmt(z.get('section_anisotropy'))}), holding forces up to "
           f"{_fmt(z.get('max_holding_force_pN'))} pN, checks {'passed' if z.get('valid') else 'FAILED'}")
+    print_branches(result)
+    print_F2_constructions(result)
     print("fits (coefficients lowest power first)          range            rms      max |fit - fixed|")
     for name, f in result["fits"].items():
         coefs = " ".join(f"{k}:{v:+.4g}" for k, v in f["coefficients"].items())
@@ -230,6 +270,52 @@ def print_calibrate(result: dict) -> None:
           f"({_fmt(ic.get('relative'))} of the path's energy range, path {ic.get('path')})")
     t = result.get("timings_s") or {}
     print("time by stage (s): " + ", ".join(f"{k} {v:.2f}" for k, v in t.items()))
+
+
+def print_branches(result: dict) -> None:
+    """The zero-force state of every quarter-turn branch computed (the one used first), its
+    up-down asymmetry (a cup above the threshold) and the mirror-softening test."""
+    used = result.get("phi90_branch")
+    for name, b in (result.get("phi90_branches") or {}).items():
+        tag = "used" if name == used else "beside"
+        shape = "CUP (one face pushed through the other)" if b.get("cup") else "mirror-symmetric"
+        print(f"  branch {name} ({tag}): alpha13 {_fmt(b.get('alpha13'))}, F {_fmt(b.get('energy_muR0sq'))} muR0^2 "
+              f"= {_fmt(b.get('energy_J'))} J, L1-L3 {_fmt(b.get('L1_um'), '.3g')}, {_fmt(b.get('L2_um'), '.3g')}, "
+              f"{_fmt(b.get('L3_um'), '.3g')} um, asymmetry {_fmt(b.get('asymmetry'), '+.3f')}: {shape}; "
+              f"holding forces up to {_fmt(max([h['holding_force_norm_pN'] for h in b.get('holding_forces') or []] or [None]))} pN")
+        soft = b.get("mirror_softening")
+        if soft:
+            print(f"    mirror hold softened from 5e3: stays on the branch down to "
+                  f"{_fmt(soft.get('softest_on_branch_pN_per_um'))} pN/um, leaves it at "
+                  f"{_fmt(soft.get('leaves_branch_at_pN_per_um'))} pN/um")
+    stop = result.get("phi90_tension_stop") or {}
+    if stop:
+        print(f"  pi/2 tension stopped by: {stop.get('rule')} (alpha13 limit {_fmt(stop.get('max_alpha13'))}, "
+              f"force limit {_fmt(stop.get('max_force_pN'))} pN)")
+
+
+def print_F2_constructions(result: dict) -> None:
+    """Every F2 line (spec 2.5) with its residual and, when computed, the transitions it gives."""
+    lines = result.get("F2_constructions") or {}
+    if not lines:
+        return
+    trans = ((result.get("F2_construction_transitions") or {}).get("results")) or {}
+    print("F2 constructions (muR0^2; * = used)          rms    gamma*_tb  gamma*_tt  (eta_in* = 0.5, F0; ratio to fixed)")
+    for name in ("tangent", "window", "full", "fixed_fits"):
+        d = lines.get(name)
+        t = trans.get(name, {})
+        if d is None and not t:
+            continue
+        mark = "*" if name == result.get("F2_construction") else " "
+        if d is not None:
+            c = d["coefficients"]
+            line = f"{c.get('a^0', 0.0):+.4f} {c.get('a^1', 0.0):+.4f} a" + (" ..." if len(c) > 2 else "")
+            rms = f"{d['rms_residual']:.1e}"
+        else:
+            line, rms = "+0.2000 +0.8000 a (fixed fits)", "-"
+        tr = (f"{_fmt(t.get('shear_rate_tb'), '.4g'):>9s}  {_fmt(t.get('shear_rate_tt'), '.4g'):>9s}  "
+              f"({_fmt(t.get('ratio_tb'), '.3f')}, {_fmt(t.get('ratio_tt'), '.3f')})") if t else ""
+        print(f" {mark}{name:<10s} {line:<30s} {rms:>8s}  {tr}")
 
 
 # ------------------------------------------------------------------ compare
@@ -330,6 +416,12 @@ def run_compare(args) -> dict:
     out["ratio_calibrated_to_fixed"] = ratios(res, "calibrated", "fixed_fits")
     out["potentials"] = str(path)
     out["n_vertices"] = cal.parameters.get("n_vertices")
+    summary = cal.parameters.get("summary", {}) or {}
+    zero = summary.get("quarter_turn_zero_force", {}) or {}
+    out["calibration"] = {"phi90_branch": summary.get("phi90_branch"), "F2_construction": summary.get("F2_construction"),
+                          "zero_force_alpha13": zero.get("alpha13"), "zero_force_energy_muR0sq": zero.get("energy_muR0sq"),
+                          "zero_force_asymmetry": zero.get("asymmetry"), "cup": zero.get("cup"),
+                          "code_sha256": (cal.provenance or {}).get("code_sha256")}
     out["eta_in"] = args.eta_in
     out["potential"] = args.potential
     out["shear_rates"] = rates
@@ -341,6 +433,14 @@ def print_compare(result: dict) -> None:
     cal, fix = result["calibrated"], result["fixed_fits"]
     print(f"deformable model, eta_in* = {result['eta_in']:g}, potential {result['potential']}; "
           f"calibration {result['potentials']} (N = {result['n_vertices']})")
+    cb = result.get("calibration") or {}
+    if cb.get("phi90_branch"):
+        print(f"  calibration: quarter-turn branch {cb['phi90_branch']}"
+              f"{' (a CUP: one face pushed through the other)' if cb.get('cup') else ''}, F2 construction "
+              f"{cb.get('F2_construction')}; zero-force state F {_fmt(cb.get('zero_force_energy_muR0sq'))} muR0^2 at "
+              f"alpha13 {_fmt(cb.get('zero_force_alpha13'))}")
+    else:
+        print("  calibration: made before branches and F2 constructions were recorded (branch unknown)")
     print(f"{'':28s}{'calibrated':>24s}{'fixed fits':>24s}")
     for name in FUNCTIONS:
         keys = sorted(set(cal["coefficients"][name]["coefficients"]) | set(fix["coefficients"][name]["coefficients"]),

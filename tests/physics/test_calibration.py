@@ -72,26 +72,54 @@ def test_failed_states_are_reported_and_kept_out_of_the_fits(cal):
         assert np.all([len(r) > 0 for r in e["reasons"][bad]])
         assert not np.any(e["fitted"] & (e["thin_axis"] == 2))
     reach = cal.parameters["summary"]["reach"]["phi90"]["phi90_compression"]
-    # compression of the quarter turn below its zero-force α13 ends in a flip (spec 2.4)
-    assert "first_invalid_reasons" in reach and "flipped" in reach["first_invalid_reasons"]
+    # compression of the quarter turn below its zero-force α13 ends at a failed check (on
+    # the symmetric branch the pulled patch is pushed into the body; on the free one the
+    # thin axis flips to x1, spec 2.4), reported with its reason
+    assert "first_invalid_reasons" in reach and reach["first_invalid_reasons"]
     assert reach["first_invalid_alpha13"] < cal.parameters["summary"]["quarter_turn_zero_force"]["alpha13"]
 
 
 # --- energies ---------------------------------------------------------------------------
-def test_zero_force_barrier_within_a_factor_two_of_the_fixed_fits(cal):
-    """The primary check of the quarter turn (spec 2.5): its zero-force energy above rest
-    against the minimum of F1 + F2 of the fixed fits (≈ 0.16 μR0² at α13 ≈ −0.10)."""
+def test_zero_force_state_is_the_symmetric_branch_with_the_papers_barrier(cal):
+    """The primary check of the quarter turn (spec 2.4–2.5, issue 10): the default branch is
+    the symmetric one; its zero-force state is mirror-symmetric (asymmetry below the cup
+    threshold), 0.12–0.16 μR0² above rest at α13 in −0.12 … −0.07 — the paper's
+    9e-18 J ≈ 0.14 μR0² at α13 ≈ −0.1 (the fixed fits' min of F1 + F2: 0.162 at −0.097)."""
     a = np.linspace(-0.3, 0.3, 60001)
     fixed = FIXED_FITS.F1(a) + FIXED_FITS.F2(a)
     F_fixed, a_fixed = fixed.min(), a[np.argmin(fixed)]
     assert fixed_fit_barrier()[1] == pytest.approx(F_fixed, rel=1e-6)
-    z = cal.parameters["summary"]["quarter_turn_zero_force"]
-    assert z["valid"]
-    assert 0.5 * F_fixed <= z["energy_muR0sq"] <= 2.0 * F_fixed
-    assert abs(z["alpha13"] - a_fixed) < 0.1 and z["alpha13"] < 0
+    s = cal.parameters["summary"]
+    z = s["quarter_turn_zero_force"]
+    assert s["phi90_branch"] == "symmetric" == z["branch"]
+    assert z["valid"] and not z["cup"] and abs(z["asymmetry"]) < 0.05
+    assert 0.12 <= z["energy_muR0sq"] <= 0.16
+    assert -0.12 <= z["alpha13"] <= -0.07
+    assert abs(z["alpha13"] - a_fixed) < 0.02
     mu_R0sq_J = 6e-6 * 135e-12 / (4 * math.pi)
     assert z["energy_J"] == pytest.approx(z["energy_muR0sq"] * mu_R0sq_J, rel=1e-9)
     assert abs(z["force_pN"]) < 0.2
+    assert set(s["phi90_branches"]) == {"symmetric"}
+    soft = s["phi90_branches"]["symmetric"]["mirror_softening"]
+    assert soft["leaves_branch_at_pN_per_um"] is not None and soft["softest_on_branch_pN_per_um"] > 0
+
+
+def test_every_quarter_turn_state_of_the_symmetric_branch_is_mirror_symmetric(cal):
+    e = cal.equilibria["phi90"]
+    assert np.all(np.abs(e["asymmetry"][e["valid"]]) < 0.05) and not np.any(e["cup"][e["valid"]])
+    e0 = cal.equilibria["phi0"]
+    assert np.all(np.abs(e0["asymmetry"][e0["fitted"]]) < 0.05)
+
+
+def test_tension_branch_stops_where_the_protocol_says(cal):
+    """Issue 10 item 3: the π/2 tension branch ends at the stated α13 limit (0.25), not at a
+    fold whose place moves with the last bits of a sum; the stop rule is reported."""
+    s = cal.parameters["summary"]
+    stop = s["phi90_tension_stop"]
+    assert stop["rule"] == "alpha13 limit" and stop["max_alpha13"] == 0.25
+    reach = s["reach"]["phi90"]["phi90_force"]
+    assert reach["n_valid"] == reach["n_states"]
+    assert 0.25 <= reach["last_valid_alpha13"] < 0.25 + 0.02
 
 
 def test_displacement_control_brackets_the_zero_force_state(cal):
@@ -112,9 +140,12 @@ def test_refit_changes_only_the_fits(cal, tmp_path):
     mesh work, leaves the equilibria alone and lowers F2's residual (the data are curved)."""
     from pipeline.calibration import refit
 
-    q = refit(cal, powers={"F2": (0, 1, 2)})
+    with pytest.raises(ValueError, match="tangent construction.*is a straight line"):
+        refit(cal, powers={"F2": (0, 1, 2)})
+    q = refit(cal, powers={"F2": (0, 1, 2)}, F2_construction="full")
     assert q.fits["F2"].powers == (0, 1, 2)
-    assert q.fits["F2"].rms_residual < cal.fits["F2"].rms_residual
+    full = refit(cal, F2_construction="full")
+    assert q.fits["F2"].rms_residual < full.fits["F2"].rms_residual
     for name in ("F1", "alpha12", "f2", "f3"):
         np.testing.assert_allclose(q.fits[name].coefficients, cal.fits[name].coefficients, rtol=1e-12)
     for key in ("alpha13", "energy_muR0sq", "force_pN"):
@@ -162,17 +193,55 @@ def test_work_conjugate_force_is_the_slope_of_the_energy(cal):
     np.testing.assert_allclose(g_work[inner], cal.fits["F1"].derivative(a[inner]), rtol=0.1)
 
 
-def test_F2_has_the_opposite_slope_of_the_fixed_fit_at_larger_alpha13(cal):
-    """Finding (docs/calibration.md): F(α13, π/2) − F(α13, 0) of the mesh falls with α13
-    above α13 ≈ 0.05 (the quarter-turn cell is thick and softer along x1), while the
-    fixed fit F2 = 0.2 + 0.8 α13 rises. The data, not only the fit."""
+def test_F2_data_rise_to_a_peak_and_fall_beyond(cal):
+    """Spec 2.5: F2 data = F(α13, π/2) − F(α13, 0) rise from the zero-force state to a peak
+    near α13 ≈ 0.03–0.05 and fall beyond (the turned cell is softer under tension), so a
+    least-squares line over the whole range takes its slope from where the family stopped:
+    the 'full' line falls while the near-zero-force 'window' line rises."""
     e = cal.equilibria["phi90"]
-    m = e["fitted"] & (e["alpha13"] > 0.05)
-    a = e["alpha13"][m]
-    F2_data = e["energy_muR0sq"][m] - cal.fits["F1"](a)
-    slope = np.polyfit(a, F2_data, 1)[0]
-    assert slope < 0 < FIXED_FITS.F2.derivative(0.2)
-    assert cal.fits["F2"].coefficients[1] < 0
+    m = np.isfinite(e["F2_data_muR0sq"])
+    a, y = e["alpha13"][m], e["F2_data_muR0sq"][m]
+    order = np.argsort(a)
+    a, y = a[order], y[order]
+    peak = a[np.argmax(y)]
+    assert -0.02 <= peak <= 0.08
+    assert y[-1] < y.max() - 0.1 and y[0] < y.max() - 0.03
+    lines = cal.parameters["summary"]["F2_constructions"]
+    assert lines["full"]["coefficients"]["a^1"] < 0 < lines["window"]["coefficients"]["a^1"]
+    assert lines["window"]["rms_residual"] < lines["full"]["rms_residual"]
+
+
+def test_tangent_construction_reproduces_the_zero_force_state(cal):
+    """Spec 2.5 (b): with F = F1 + (c0 + c1 α13) sin²φ, c1 = −F1′(a*) and
+    c0 = F(a*, π/2) − F1(a*) − c1 a*: F1 + F2 is stationary at a* with the state's own
+    energy, and its minimum is that state. On the symmetric branch the line is close to
+    the paper's 0.2 + 0.8 α13 (measured 0.173 + 0.740 α13)."""
+    from pipeline.calibration import tangent_F2
+
+    s = cal.parameters["summary"]
+    z = s["quarter_turn_zero_force"]
+    assert s["F2_construction"] == "tangent"
+    F2 = cal.fits["F2"]
+    a_star = z["alpha13"]
+    assert cal.fits["F1"].derivative(a_star) + F2.derivative(a_star) == pytest.approx(0.0, abs=1e-12)
+    assert cal.fits["F1"](a_star) + F2(a_star) == pytest.approx(z["energy_muR0sq"], abs=1e-12)
+    assert z["calibrated_min_F1_plus_F2"]["alpha13"] == pytest.approx(a_star, abs=1e-6)
+    c0, c1 = F2.coefficients
+    assert 0.15 < c0 < 0.22 and 0.6 < c1 < 0.9
+    # the paper's own zero-force state (a* = −0.1, 0.138 μR0²) through the fixed F1 gives
+    # back ≈ its line 0.2 + 0.8 α13 (spec 2.5 quotes 0.17 + 0.76; with the fixed F1 exactly
+    # it is 0.1786 + 0.830 α13, and 0.176 + 0.800 at the fixed fits' own a* = −0.0966)
+    from pipeline.fits import fit_polynomial
+    a = np.linspace(-0.2, 0.5, 50)
+    F1_fixed = fit_polynomial("F1", a, FIXED_FITS.F1(a), (2, 3, 4))
+    paper = tangent_F2(F1_fixed, -0.1, 0.138)
+    # closed form with F1 = 5 a² + (40/3) a³ + 57.5 a⁴: c1 = 1 − 0.4 + 0.23, c0 = 0.138 − F1(−0.1) + 0.1 c1
+    c1_exact = 1.0 - 0.4 + 0.23
+    c0_exact = 0.138 - (5.0 * 0.01 - 40.0 / 3.0 * 0.001 + 57.5 * 1e-4) + 0.1 * c1_exact
+    np.testing.assert_allclose(paper.coefficients, [c0_exact, c1_exact], rtol=1e-9)
+    np.testing.assert_allclose(paper.coefficients, [0.2, 0.8], atol=0.03)
+    # the uncertainty of the line is F1's, propagated (finite, positive)
+    assert np.all(F2.stderr > 0) and np.all(np.isfinite(F2.stderr))
 
 
 def test_shape_factors_are_those_of_the_ellipsoid_of_the_fitted_alpha12(cal):
@@ -237,28 +306,71 @@ def test_stored_mesh_is_the_rest_state(cal):
     assert cal.mesh["generator"]["n_vertices"] == 578
 
 
+#: fresh-run tolerance of the shipped file's curves, relative to each curve's scale.
+#: Measured across numba targets (host znver, generic, haswell) with strict IEEE kernels:
+#: the payloads were bit-identical, so 1e-6 is margin for BLAS / libm differences.
+SHIPPED_CURVE_RTOL = 1e-6
+
+
+def test_shipped_file_was_made_by_this_calibration_code():
+    """The shipped file's provenance holds the hash of the code that made it (mesh_sim and
+    the calibration modules): edit that code and this fails until the file is regenerated
+    (`rbcshear calibrate --out data/calibration_N578.h5`)."""
+    from pipeline.calibration import calibration_code_sha256
+
+    shipped = read_potentials(SHIPPED)
+    assert shipped.provenance.get("code_sha256") == calibration_code_sha256(), \
+        "data/calibration_N578.h5 was made by other calibration code: regenerate it"
+
+
+def test_code_hash_covers_every_module_a_calibration_runs(cal):
+    """Every mesh_sim / pipeline module loaded by a calibration is in CALIBRATION_CODE
+    (or is package glue), so no edit to calibration code escapes the hash test."""
+    import sys
+
+    from pipeline.calibration import CALIBRATION_CODE
+
+    listed = {p[:-3].replace("/", ".") for p in CALIBRATION_CODE}
+    loaded = {m for m in sys.modules if m.startswith("mesh_sim.")}
+    assert loaded - {"mesh_sim.phase_grid", "mesh_sim.validation", "mesh_sim.energy_numpy"} <= listed
+
+
 def test_shipped_file_is_made_by_the_command_and_matches_a_fresh_run(cal):
     """data/calibration_N578.h5 was made by `rbcshear calibrate`; it is read and
-    validated, and its curves are those this code produces now (regenerate it otherwise)."""
+    validated, and its curves are those this code produces now, within the tolerance
+    measured across CPU targets."""
     shipped = read_potentials(SHIPPED)
     assert shipped.provenance["command"].startswith("rbcshear calibrate")
     assert shipped.parameters["n_vertices"] == 578
+    summary = shipped.parameters["summary"]
+    assert summary["phi90_branch"] == "symmetric" and summary["F2_construction"] == "tangent"
     for name, fit in cal.fits.items():
         lo, hi = fit.x_range
         a = np.linspace(lo, hi, 101)
         scale = np.max(np.abs(fit(a))) + 1e-3
-        assert np.max(np.abs(shipped.fits[name](a) - fit(a))) < 1e-3 * scale, name
+        assert np.max(np.abs(shipped.fits[name](a) - fit(a))) < SHIPPED_CURVE_RTOL * scale, name
+
+
+def test_two_runs_give_the_same_file_contents(cal, tmp_path):
+    """Issue 10 item 6: the same arguments give the same fits and equilibria, bit for bit
+    (the payload checksum covers both), and the same parameters but for the timings."""
+    from pipeline.potentials_file import _payload_sha256
+
+    again = calibrate(578, progress=False)
+    assert _payload_sha256(again.fits, again.equilibria) == _payload_sha256(cal.fits, cal.equilibria)
+    strip = lambda p: {k: v for k, v in p["summary"].items() if k != "timings_s"}  # noqa: E731
+    assert strip(again.parameters) == strip(cal.parameters)
 
 
 # --- dynamics ---------------------------------------------------------------------------
-def test_calibrated_transitions_within_a_factor_three_of_the_fixed_fits(dynamics):
-    """Issue 4: γ̇*_tb and γ̇*_tt with the calibrated coefficients are reported beside the
-    fixed-fit ones and lie within a factor of three of them (docs/calibration.md explains
-    the difference: the mesh's barrier F2(α13 ≈ 0) is about half the fixed fit's)."""
+def test_calibrated_transitions_within_ten_percent_of_the_fixed_fits(dynamics):
+    """Issue 10: on the symmetric branch with the tangent F2, γ̇*_tb and γ̇*_tt of the
+    calibrated coefficients lie within 10 % of the fixed fits' at η_in* = 0.5 (measured
+    1.031 and 0.996; the free branch's cup with a full-range line gave 0.38)."""
     c, f = dynamics["calibrated"], dynamics["fixed_fits"]
     for key in ("shear_rate_tb", "shear_rate_tt"):
         assert c[key] is not None and f[key] is not None
-        assert 1 / 3 <= c[key] / f[key] <= 3
+        assert 0.9 <= c[key] / f[key] <= 1.1
     for s in (c, f):
         assert s["shear_rate_tb"] < s["shear_rate_tt"]
         p = s["points"][0]

@@ -229,15 +229,19 @@ def test_fa_transitions_and_their_square_root_laws():
 
 
 def test_a_map_failing_outside_the_fitted_range_says_why():
-    # the shipped calibration at η_in* = 2, γ̇* = 3.2: from θ = 2.55 rad on the φ section
+    # the shipped calibration's F1, α12, f2, f3 with the falling F2 line of the former cup
+    # branch (0.0796 − 0.755 α13) at η_in* = 2, γ̇* = 3.2: from θ = 2.55 rad on the φ section
     # the cell is compressed to α13 ≈ −0.39, where the fitted cubic α12(α13) reaches 0
     # (a1 = a2): the integration fails there, and the message must say so
+    import dataclasses
     from pathlib import Path
 
     from pipeline.potentials_file import read_potentials
+    from reduced_model.coefficients import Polynomial
     from reduced_model.searches import SECTION_PHI, CycleFunction
     shipped = Path(__file__).resolve().parents[2] / "data" / "calibration_N578.h5"
     cs = read_potentials(shipped).coefficient_set("calibrated")
+    cs = dataclasses.replace(cs, F2=Polynomial((0, 1), (0.0796, -0.755)), alpha13_range=(-0.065, 0.266))
     model = DeformableModel(3.2, 2.0, potential="F0", coefficients=cs)
     with pytest.raises(RuntimeError) as info:
         CycleFunction(model, SECTION_PHI, 0, 1).values(np.array([2.55254]))

@@ -202,3 +202,43 @@ def test_compare_flags_runs_outside_the_fitted_range(capsys, tmp_path):
         assert p["within_fitted_range"] is inside
     assert by_rate[1.0]["within_fitted_range"] is False
     assert cal["extrapolated_shear_rates"] == [g for g, p in by_rate.items() if not p["within_fitted_range"]]
+
+
+def test_branch_and_F2_flags_reach_calibrate(capsys, tmp_path, monkeypatch):
+    """--phi90-branch, --both-branches, --f2 and --f2-window are passed on (interface names of
+    issue 10) and recorded in the command line of the provenance."""
+    seen = {}
+
+    def fake(*args, **kwargs):
+        seen.update(kwargs)
+        return _fake_calibration(*args, **kwargs)
+
+    monkeypatch.setattr("pipeline.calibration.calibrate", fake)
+    out = tmp_path / "b.h5"
+    code, text, err = _run(["calibrate", "--out", str(out), "--phi90-branch", "free", "--both-branches",
+                            "--f2", "window", "--f2-window", "-0.1", "0.04", "--no-transitions", "--json"], capsys)
+    assert code == 0, err
+    assert seen["phi90_branch"] == "free" and seen["both_branches"] is True
+    assert seen["F2_construction"] == "window" and seen["F2_window"] == (-0.1, 0.04)
+    cmd = read_potentials(out).provenance["command"]
+    assert "--phi90-branch free" in cmd and "--f2 window" in cmd and "--f2-window -0.1 0.04" in cmd
+    assert "--both-branches" in cmd
+    rep = json.loads(text)
+    assert "phi90_branch" in rep and "F2_constructions" in rep and "F2_construction_transitions" not in rep
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["--f2-window", "0.05", "-0.1"], "--f2-window"),
+    (["--f2", "quadratic"], "--f2"),
+    (["--phi90-branch", "cup"], "--phi90-branch"),
+    (["--powers", "F2=0,1,2"], "--powers F2"),
+])
+def test_bad_branch_and_F2_choices_are_one_line_errors(capsys, tmp_path, argv, flag):
+    """Refused before any mesh work (the options are checked first), one line naming the flag."""
+    try:
+        code, text, err = _run(["calibrate", "--out", str(tmp_path / "x.h5"), *argv], capsys)
+    except SystemExit as exc:      # argparse's own refusal of a choice
+        out = capsys.readouterr()
+        code, text, err = exc.code, out.out, out.err
+    assert code == 2 and text == ""
+    assert len(err.strip().splitlines()) == 1 and flag in err, err
