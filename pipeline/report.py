@@ -152,6 +152,8 @@ def key_numbers(ctx) -> dict:
         if isinstance(zero, dict):
             out["quarter_turn_zero_force"] = {k: zero.get(k) for k in (
                 "alpha13", "energy_muR0sq", "energy_J", "ratio_to_fixed_fits", "valid") if k in zero}
+    elif c == "calibration_sensitivity":
+        out.update(sensitivity_numbers(r["sensitivity"]))
     elif c == "comparison":
         cmp = r["comparison"]
         res = cmp["result"]
@@ -171,7 +173,66 @@ def key_numbers(ctx) -> dict:
                 out[f"{k}_ratio_calibrated_over_fixed"] = a[k] / b[k]
         out["outer_viscosity_mpas"] = cmp["outer_viscosity"]
         out["source"] = cmp["source"]
+        cal = calibration_choice(r)
+        if cal:
+            out["calibration"] = cal
     return out
+
+
+def _sensitivity_rows(t) -> list:
+    """The sensitivity stage's columns back as a list of row dicts."""
+    cols = t["rows"]
+    n = len(next(iter(cols.values()))) if cols else 0
+    rows = []
+    for i in range(n):
+        row = {}
+        for k, v in cols.items():
+            x = v[i]
+            x = x.decode() if isinstance(x, bytes) else x
+            if isinstance(x, np.ndarray):
+                row[k] = [_finite(y) for y in x]
+            else:
+                row[k] = _finite(x) if isinstance(x, (float, np.floating)) else (x.item() if hasattr(x, "item") else x)
+        rows.append(row)
+    return rows
+
+
+def sensitivity_numbers(t) -> dict:
+    """Key numbers of a calibration sensitivity study: the fixed fits' transitions, and per
+    variant and F2 construction the line, the zero-force barrier and γ̇*_tb, γ̇*_tt with
+    their ratios to the fixed fits'; the spread of the ratios over all rows."""
+    rows = _sensitivity_rows(t)
+    ratios = [r["ratio_tb"] for r in rows if r.get("ratio_tb") is not None]
+    return {"preset": t.get("preset"), "fixed_fits": t.get("fixed_fits"),
+            "rows": [{k: r[k] for k in ("variant", "construction", "F2_0", "F2_slope", "zero_force_energy_muR0sq",
+                                        "zero_force_alpha13", "zero_force_asymmetry", "shear_rate_tb",
+                                        "shear_rate_tt", "ratio_tb", "ratio_tt")} for r in rows],
+            "ratio_tb_range": [min(ratios), max(ratios)] if ratios else None}
+
+
+def calibration_choice(results) -> dict:
+    """Which calibration the calibrated coefficients come from (issue 10): the quarter-turn
+    branch, the F2 construction, the zero-force state (α13, F μR0², up-down asymmetry) and
+    the hash of the code that made it — from the potentials or calibration stage's result.
+    Empty when the scene has neither (fixed fits) or the file predates these records."""
+    stage = results.get("potentials") or results.get("calibration") or {}
+    params = stage.get("parameters") if "parameters" in stage and "summary" in (stage.get("parameters") or {}) \
+        else stage.get("calibration_parameters") or stage.get("parameters") or {}
+    summary = params.get("summary") or {}
+    if isinstance(summary, str):
+        import json
+        try:
+            summary = json.loads(summary)
+        except ValueError:
+            return {}
+    if not summary.get("phi90_branch"):
+        return {}
+    z = summary.get("quarter_turn_zero_force") or {}
+    prov = stage.get("provenance") or {}
+    return {"phi90_branch": summary.get("phi90_branch"), "F2_construction": summary.get("F2_construction"),
+            "zero_force_alpha13": _finite(z.get("alpha13")), "zero_force_energy_muR0sq": _finite(z.get("energy_muR0sq")),
+            "zero_force_asymmetry": _finite(z.get("asymmetry")), "cup": bool(z.get("cup", False)),
+            "code_sha256": str(prov.get("code_sha256", ""))[:16]}
 
 
 def _comparison_points(points, outer_viscosity) -> list:
@@ -775,7 +836,11 @@ def report_text(ctx, files: list) -> str:
              "", "## Units", ""]
     lines += [f"- {k}: {v}" for k, v in units_used(scene).items()]
     lines += ["", "## Key numbers", ""]
-    lines += _md_numbers(key_numbers(ctx))
+    if scene.compute == "calibration_sensitivity":
+        from pipeline.calibration_sensitivity import sensitivity_table
+        lines += sensitivity_table({"rows": _sensitivity_rows(ctx.results["sensitivity"])})
+    else:
+        lines += _md_numbers(key_numbers(ctx))
     lines += ["", "## Files", ""] + [f"- `{f}`" for f in files]
     lines += ["", "## Stages", "", "| stage | cache key | why |", "|---|---|---|"]
     lines += [f"| {s.name} | `{s.key[:12]}` | {s.why} |" for s in plan.stages]
@@ -841,6 +906,8 @@ def write_outputs(ctx, folder: Path) -> list[str]:
             target = folder / f"calibration_N{t['parameters']['n_vertices']}.h5"
             shutil.copyfile(entry.file("potentials.h5"), target)
             written.append(target.name)
+    elif c == "calibration_sensitivity":
+        _fig_sensitivity(ctx, folder, written, r["sensitivity"])
     elif c == "comparison":
         _fig_coefficients(ctx, folder, written, r["comparison"]["coefficients"])
         _fig_comparison_curves(ctx, folder, written)
@@ -863,6 +930,31 @@ def write_outputs(ctx, folder: Path) -> list[str]:
             tmp.write_text(text)
         written.append(target.name)
     return written
+
+
+def _fig_sensitivity(ctx, folder, written, t):
+    """γ̇*_tb / γ̇*_tb(fixed fits) of every variant, one marker per F2 construction, with
+    the ±10 % band: how far each choice moves the calibrated transition."""
+    plt = _plt()
+    rows = _sensitivity_rows(t)
+    variants = list(dict.fromkeys(r["variant"] for r in rows))
+    markers = {"tangent": "o", "window": "s", "full": "^"}
+    fig, ax = plt.subplots(figsize=(7.0, 3.8))
+    ax.axhspan(0.9, 1.1, color="0.9", label="within 10 % of the fixed fits")
+    ax.axhline(1.0, color="0.4", lw=0.8)
+    for c, m in markers.items():
+        pts = [(variants.index(r["variant"]), r["ratio_tb"]) for r in rows
+               if r["construction"] == c and r.get("ratio_tb") is not None]
+        if pts:
+            x, y = zip(*pts)
+            ax.plot(x, y, m, ms=6, label=f"F2 {c}")
+    ax.set_xticks(range(len(variants)), variants, rotation=30, ha="right", fontsize=8)
+    ax.set_ylabel(r"$\dot\gamma^*_{tb}$ / fixed fits'")
+    ax.set_title(f"calibration sensitivity (mesh preset {t.get('preset')})", fontsize=9)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    _save(ctx, fig, folder, "sensitivity", written)
 
 
 def _fixed_fits_tree():

@@ -32,9 +32,17 @@ BUNDLED_SCENES_DIR = REPO_ROOT / "scenes"
 SHIPPED_CALIBRATION = REPO_ROOT / "data" / "calibration_N578.h5"
 
 COMPUTE_KINDS = ("trajectory", "staircase", "phase_diagram", "transitions", "lock_window",
-                 "return_map", "calibration", "comparison")
+                 "return_map", "calibration", "calibration_sensitivity", "comparison")
+#: the computes that run the membrane mesh only (model kind "mesh", no dynamics model)
+MESH_COMPUTES = ("calibration", "calibration_sensitivity")
 MODEL_KINDS = ("auto", "ks", "fixed", "deformable")
 POTENTIALS = ("F0", "F4", "Fa")
+#: calibration choices a scene may name (pipeline.calibration.PHI90_BRANCHES,
+#: F2_CONSTRUCTIONS, mesh_sim.presets.PRESET_NAMES; copied, so that reading a scene needs no
+#: mesh code); the first one is the default
+PHI90_BRANCHES = ("symmetric", "free")
+F2_CONSTRUCTIONS = ("tangent", "window", "full")
+MESH_PRESETS = ("standard", "fast", "precise")
 COEFFICIENT_KINDS = ("fixed_fits", "shipped", "file", "calibrate")
 CONTINUATIONS = ("none", "up", "down", "both")
 SPACINGS = ("linear", "log")
@@ -421,7 +429,7 @@ def load_scene(path, resolution: str | None = None) -> Scene:
     c = _Checker(path, text)
     top = ("name", "summary", "compute", "model", "physical", "accuracy", "sweep",
            "trajectory", "transitions", "lock_window", "return_map", "calibration",
-           "comparison", "output")
+           "calibration_sensitivity", "comparison", "output")
     c.keys(raw, "", top)
     name = c.string(raw, "name", "", path.stem)
     if not re.fullmatch(r"[A-Za-z0-9_.\-]+", name):
@@ -429,7 +437,7 @@ def load_scene(path, resolution: str | None = None) -> Scene:
     summary = c.string(raw, "summary", "", "")
     compute = c.string(raw, "compute", "", required=True, choices=COMPUTE_KINDS)
     for section in ("trajectory", "transitions", "lock_window", "return_map", "calibration",
-                    "comparison"):
+                    "calibration_sensitivity", "comparison"):
         if section in raw and section != compute:
             c.fail(section, f"[{section}] applies only to compute = \"{section}\" "
                             f"(this scene computes {_show(compute)})")
@@ -500,7 +508,7 @@ def load_scene(path, resolution: str | None = None) -> Scene:
     for ax in axes:
         prefix = f"sweep.{ax.name}"
         if model.kind == "mesh":
-            c.fail(prefix, "compute = \"calibration\" takes no sweep")
+            c.fail(prefix, f"compute = \"{compute}\" takes no sweep")
         allowed = SWEEP_PARAMETERS[model.kind]
         if ax.parameter not in allowed:
             c.fail(f"{prefix}.parameter", f"{_show(ax.parameter)} cannot be swept with the "
@@ -571,17 +579,17 @@ def _resolve_model(c: _Checker, raw: dict, compute: str, axes: list) -> ModelSpe
     requested = c.string(m, "kind", "model", "auto", choices=MODEL_KINDS)
     swept = {a.parameter for a in axes}
 
-    if compute == "calibration":
+    if compute in MESH_COMPUTES:
         for key in m:
             if key != "kind":
-                c.fail(f"model.{key}", "compute = \"calibration\" runs the membrane mesh only; "
-                                       "it takes no model parameters (see [calibration])")
+                c.fail(f"model.{key}", f"compute = \"{compute}\" runs the membrane mesh only; "
+                                       f"it takes no model parameters (see [{compute}])")
         if ph:
-            c.fail("physical", "compute = \"calibration\" takes no [physical] inputs")
+            c.fail("physical", f"compute = \"{compute}\" takes no [physical] inputs")
         if requested != "auto":
-            c.fail("model.kind", "compute = \"calibration\" uses the membrane mesh; leave kind = \"auto\"")
+            c.fail("model.kind", f"compute = \"{compute}\" uses the membrane mesh; leave kind = \"auto\"")
         return ModelSpec(kind="mesh", requested=requested,
-                         why="compute = \"calibration\": the membrane mesh regenerates the coefficients")
+                         why=f"compute = \"{compute}\": the membrane mesh regenerates the coefficients")
 
     vary = None
     task_t = raw.get(compute) if isinstance(raw.get(compute), dict) else {}
@@ -831,7 +839,7 @@ def _task(c: _Checker, raw, compute, model: ModelSpec, axes, continuation, accur
     if compute == "phase_diagram" and len(axes) != 2:
         c.fail("sweep.x" if not axes else "sweep.y",
                "compute = \"phase_diagram\" needs two sweep axes, [sweep.x] and [sweep.y]")
-    if compute in ("trajectory", "lock_window", "return_map", "calibration") and axes:
+    if compute in ("trajectory", "lock_window", "return_map") + MESH_COMPUTES and axes:
         c.fail("sweep", f"compute = \"{compute}\" takes no [sweep]")
     if continuation != "none":
         if not sweeping:
@@ -887,12 +895,37 @@ def _task(c: _Checker, raw, compute, model: ModelSpec, axes, continuation, accur
                 "map_points": c.integer(t, "map_points", p, 181, ge=8, le=100_000),
                 "crossings": c.integer(t, "crossings", p, 300, ge=10, le=1_000_000)}
     if compute == "calibration":
-        c.keys(t, p, ("n_vertices", "shear_modulus", "bending_rigidity", "area", "volume"))
-        return {"n_vertices": c.integer(t, "n_vertices", p, 578, ge=100, le=200_000),
-                "shear_modulus": c.number(t, "shear_modulus", p, 6.0, gt=0.0),
-                "bending_rigidity": c.number(t, "bending_rigidity", p, 0.2, gt=0.0),
-                "area": c.number(t, "area", p, 135.0, gt=0.0),
-                "volume": c.number(t, "volume", p, 94.0, gt=0.0)}
+        c.keys(t, p, ("n_vertices", "shear_modulus", "bending_rigidity", "area", "volume", "phi90_branch",
+                      "F2_construction"))
+        out = {"n_vertices": c.integer(t, "n_vertices", p, 578, ge=100, le=200_000),
+               "shear_modulus": c.number(t, "shear_modulus", p, 6.0, gt=0.0),
+               "bending_rigidity": c.number(t, "bending_rigidity", p, 0.2, gt=0.0),
+               "area": c.number(t, "area", p, 135.0, gt=0.0),
+               "volume": c.number(t, "volume", p, 94.0, gt=0.0)}
+        # the defaults stay out of the stage key, so default scenes keep their cache entries
+        for key, choices in (("phi90_branch", PHI90_BRANCHES), ("F2_construction", F2_CONSTRUCTIONS)):
+            value = c.string(t, key, p, None, choices=choices)
+            if value is not None and value != choices[0]:
+                out[key] = value
+        return out
+    if compute == "calibration_sensitivity":
+        c.keys(t, p, ("preset", "n_vertices", "contact_diameters_um", "local_area", "branches", "constructions",
+                      "eta_in", "potential"))
+        la = t.get("local_area", [True, False])
+        if not isinstance(la, list) or not la or any(not isinstance(v, bool) for v in la) or len(set(la)) != len(la):
+            c.fail(f"{p}.local_area", f"must be a list of distinct true/false values, got {_show(la)}")
+        ns = t.get("n_vertices", [300, 578, 1200, 2500])
+        if not isinstance(ns, list) or not ns or any(isinstance(v, bool) or not isinstance(v, int)
+                                                     or not 100 <= v <= 200_000 for v in ns):
+            c.fail(f"{p}.n_vertices", f"must be a list of integers in 100..200000, got {_show(ns)}")
+        return {"preset": c.string(t, "preset", p, "standard", choices=MESH_PRESETS),
+                "n_vertices": [int(v) for v in ns],
+                "contact_diameters_um": c.numbers(t, "contact_diameters_um", p, [1.2, 2.0, 3.0], gt=0.0),
+                "local_area": list(la),
+                "branches": c.strings(t, "branches", p, list(PHI90_BRANCHES), choices=PHI90_BRANCHES),
+                "constructions": c.strings(t, "constructions", p, list(F2_CONSTRUCTIONS), choices=F2_CONSTRUCTIONS),
+                "eta_in": c.number(t, "eta_in", p, 0.5, gt=0.0),
+                "potential": c.string(t, "potential", p, "F0", choices=("F0", "Fa"))}
     if compute == "comparison":
         c.keys(t, p, ("shear_rates", "tol"))
         for a in axes:
@@ -1055,6 +1088,13 @@ def build_stages(scene: Scene) -> tuple[list, str, str | None]:
     if compute == "calibration":
         stages.append(_calibration_stage(scene, scene.task))
         coeff, source = "calibrate", "calibrated now from the membrane mesh"
+    elif compute == "calibration_sensitivity":
+        t = scene.task
+        stages.append(StageSpec("sensitivity", "calibration_sensitivity",
+                                f"calibrate the one-at-a-time variants around the {t['preset']} mesh preset "
+                                f"(branch, N, local area, patch diameter; mesh work) and the transitions each "
+                                f"F2 construction gives (eta_in* = {t['eta_in']:g}, {t['potential']})", dict(t)))
+        coeff, source = "calibrate", "calibrated now from the membrane mesh, one calibration per variant"
     elif compute == "trajectory":
         t = scene.task
         n = len(t["values"]) if t["values"] else 1

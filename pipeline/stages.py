@@ -36,6 +36,9 @@ CODE_MODULES = {
     "potentials": ("pipeline.potentials_file", "pipeline.fits") + _PIPE,
     "calibration": ("mesh_sim.*", "pipeline.calibration", "pipeline.fits",
                     "pipeline.potentials_file") + _PIPE,
+    "calibration_sensitivity": ("mesh_sim.*", "pipeline.calibration", "pipeline.fits", "pipeline.comparison",
+                                "pipeline.calibration_sensitivity", "reduced_model.searches",
+                                "reduced_model.sweeps") + _CORE + _PIPE,
     "trajectory": _CORE + _PIPE,
     "sweep": _CORE + ("reduced_model.sweeps", "reduced_model.adaptive", "pipeline.sweep_store") + _PIPE,
     "ks_closed_form": ("reduced_model.keller_skalak", "reduced_model.shape_factors") + _PIPE,
@@ -293,7 +296,8 @@ def _run_calibration(ctx: Context, stage):
     p = stage.params
     cal = calibrate(n_vertices=p["n_vertices"], shear_modulus=p["shear_modulus"],
                     bending_rigidity=p["bending_rigidity"], area=p["area"], volume=p["volume"],
-                    progress=ctx.progress and sys.stderr.isatty())
+                    progress=ctx.progress and sys.stderr.isatty(),
+                    **{k: p[k] for k in ("phi90_branch", "F2_construction") if k in p})
     if not cal.provenance:
         cal.provenance = default_provenance(command="rbcshear run", scene=ctx.scene.name)
     tmp = Path(tempfile.mkdtemp(prefix="rbcshear-cal-")) / "potentials.h5"
@@ -310,6 +314,37 @@ def _run_calibration(ctx: Context, stage):
         tmp.parent.rmdir()
 
     return tree, {"potentials.h5": tmp}, cleanup
+
+
+def _run_calibration_sensitivity(ctx: Context, stage):
+    from pipeline.calibration_sensitivity import run_sensitivity, sensitivity_variants
+    t = stage.params
+    variants = sensitivity_variants(t["preset"], t["n_vertices"], t["contact_diameters_um"], t["local_area"],
+                                    t["branches"])
+    bar = progress_bar(len(variants), "sensitivity", ctx.progress)
+
+    def step(done, total, name):
+        bar.n = done
+        bar.set_postfix_str(name)
+        bar.refresh()
+
+    try:
+        result = run_sensitivity(variants, t["preset"], t["constructions"], t["eta_in"], t["potential"], step)
+    finally:
+        bar.close()
+    rows = result["rows"]
+    # columns: numbers as float arrays (None → NaN), words and flags as lists
+    table = {}
+    for key in (rows[0] if rows else {}):
+        vals = [r[key] for r in rows]
+        if all(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)) for v in vals):
+            vals = np.array([np.nan if v is None else float(v) for v in vals])
+        elif all(isinstance(v, list) for v in vals):
+            vals = np.array(vals, dtype=float)
+        table[key] = vals
+    return {"rows": to_tree(table), "preset": result["preset"], "eta_in": result["eta_in"],
+            "potential": result["potential"], "fixed_fits": to_tree(result["fixed_fits"]),
+            "seconds": result["seconds"]}, {}, None
 
 
 def _run_trajectory(ctx: Context, stage):
@@ -620,6 +655,7 @@ def _run_outputs(ctx: Context, stage):
 
 
 RUNNERS = {"potentials": _run_potentials, "calibration": _run_calibration,
+           "calibration_sensitivity": _run_calibration_sensitivity,
            "trajectory": _run_trajectory, "sweep": _run_sweep,
            "ks_closed_form": _run_ks_closed_form, "transitions": _run_transitions,
            "lock_window": _run_lock_window, "return_map": _run_return_map,

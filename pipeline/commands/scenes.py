@@ -104,7 +104,7 @@ def run_handler(args) -> dict | None:
         items = []
         for path in bundled_scenes():
             scene = load_scene(path, resolution=args.resolution)
-            if scene.compute == "calibration" and not args.include_calibration:
+            if scene.compute in ("calibration", "calibration_sensitivity") and not args.include_calibration:
                 continue
             t1 = time.perf_counter()
             try:

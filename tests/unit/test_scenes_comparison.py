@@ -75,3 +75,27 @@ def test_comparison_with_a_file_of_the_fixed_fits(tmp_path, monkeypatch, extra, 
         fh.write(b"\0")
     plan = make_plan(load_scene(tmp_path / "cmp.toml"), cache)
     assert not any(s.cached for s in plan.stages)
+
+
+def test_report_states_the_branch_and_F2_construction_of_the_file(tmp_path, monkeypatch):
+    """Issue 10: the report of a comparison says which quarter-turn branch and which F2
+    construction the calibrated coefficients come from (a cup named as such); a file
+    without those records gets no such entry (nothing invented)."""
+    monkeypatch.chdir(tmp_path)
+    fixed_fits_file(tmp_path / "ff.h5")
+    (tmp_path / "cmp.toml").write_text(SCENE.replace("EXTRA", ""))
+    n = run_scene(tmp_path / "cmp.toml", cache=Cache(tmp_path / "c0"), log=None, progress=False)["summary_numbers"]
+    assert "calibration" not in n
+    from pipeline.potentials_file import read_potentials
+    cal = read_potentials(tmp_path / "ff.h5")
+    cal.parameters = {"summary": {"phi90_branch": "free", "F2_construction": "full",
+                                  "quarter_turn_zero_force": {"alpha13": -0.108, "energy_muR0sq": 0.089,
+                                                              "asymmetry": 0.267, "cup": True}}}
+    cal.provenance = {"code_sha256": "ab" * 32}
+    write_potentials(tmp_path / "ff.h5", cal)
+    n = run_scene(tmp_path / "cmp.toml", cache=Cache(tmp_path / "c1"), log=None, progress=False)["summary_numbers"]
+    assert n["calibration"] == {"phi90_branch": "free", "F2_construction": "full", "zero_force_alpha13": -0.108,
+                                "zero_force_energy_muR0sq": 0.089, "zero_force_asymmetry": 0.267, "cup": True,
+                                "code_sha256": "ab" * 8}
+    report = (tmp_path / "out" / "cmp_report.md").read_text()
+    assert "phi90_branch: free" in report and "F2_construction: full" in report and "cup: True" in report

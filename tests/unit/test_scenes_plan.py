@@ -14,6 +14,7 @@ from pipeline.scenes import bundled_scenes, load_scene, make_plan
 #: bundled scene → (model, coefficients, stages)
 EXPECTED = {
     "calibration": ("mesh", "calibrate", ["calibration", "outputs"]),
+    "calibration_sensitivity": ("mesh", "calibrate", ["sensitivity", "outputs"]),
     "deformable_frequencies": ("deformable", "fixed_fits", ["sweep", "outputs"]),
     "deformable_phase_lag": ("deformable", "fixed_fits", ["sweep", "outputs"]),
     "deformable_regime_map": ("deformable", "fixed_fits", ["sweep", "outputs"]),
