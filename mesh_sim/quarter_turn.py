@@ -763,8 +763,15 @@ def _free(state):
 
 
 def quarter_turn_zero_force(setup: PhaseSetup, descent_step_pN=1.0, held_fractions=HELD_FRACTIONS,
-                            probe_um=0.1, settle_tol_pNum=0.2, max_settle=3):
+                            probe_um=0.1, settle_tol_pNum=0.2, max_settle=3, direct_first=None):
     """The zero-force quarter-turn state (spec 2.4) and the path that reaches it.
+
+    On the symmetric branch (``direct_first``, default: ``setup.branch == "symmetric"``)
+    the turned start is first relaxed *directly* at zero force: the mirror and x3-rim holds
+    keep the minimizer in the quarter-turn basin at N = 300, 578 and 1200 (there the held
+    descent below snapped at 3.8 pN onto a slightly asymmetric branch that never reaches
+    zero force), not at N = 2500, where the direct relaxation falls into the turned rest
+    disc; a direct state that fails a check is dropped and the held descent below runs.
 
     Relaxing the turned start directly (forces free) lets the minimizer's first, large
     steps carry the body over the barrier into the global minimum that meets the same
@@ -793,13 +800,34 @@ def quarter_turn_zero_force(setup: PhaseSetup, descent_step_pN=1.0, held_fractio
     fractions = [float(f) for f in held_fractions]
     if not fractions or any(not (0.0 < f <= 1.5) for f in fractions):
         raise ValueError(f"held_fractions={held_fractions!r}: numbers in (0, 1.5] are required")
+    if direct_first is None:
+        direct_first = setup.branch == "symmetric"
+    out = None
+    if direct_first:
+        direct = setup.force([0.0], setup.start_x, 0.0)[0]
+        if direct.ok:
+            direct.record["zero_force_method"] = "direct relaxation at zero force (symmetric holds)"
+            out = [direct]
+    if out is None:
+        out = _held_descent(setup, fractions, step)
+    return _settle(setup, out, step, probe_um, settle_tol_pNum, max_settle)
+
+
+def _held_descent(setup, fractions, step):
+    """The start relaxed with the pulled patches' separation held (the first fraction of
+    the start separation whose state passes the checks), then the force lowered to zero."""
     d_start = setup.separation(setup.start_x)
     for fr in fractions:
         held = setup.displacement([fr * d_start], setup.start_x, max_substep_um=10.0 * d_start)[0]
         held.record["held_fraction"] = fr
         if held.ok:
             break
-    out = [held] + _descend_to_zero(setup, held, step)
+    return [held] + _descend_to_zero(setup, held, step)
+
+
+def _settle(setup, out, step, probe_um, settle_tol_pNum, max_settle):
+    """Probe the zero-force state (the last of ``out``) by ±probe_um of displacement control
+    and restart the descent from a probe that snapped lower (see quarter_turn_zero_force)."""
     for _ in range(int(max_settle)):
         zero = out[-1]
         if not zero.ok or probe_um <= 0:

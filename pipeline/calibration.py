@@ -95,6 +95,9 @@ FAMILIES = ("phi0", "phi90")
 #: the quarter-turn branches (mesh_sim.quarter_turn.PHI90_BRANCHES; not imported here so
 #: that the option check needs no numba)
 PHI90_BRANCHES = ("symmetric", "free")
+#: the tangent construction's state counts as "at zero force" below this residual (pN);
+#: measured zero-force states: 0 pN (force control) … 0.2 pN (displacement brackets)
+ZERO_FORCE_TOL_PN = 0.2
 #: the straight lines F2 can be (spec 2.5, "Which straight line is F2"): ``tangent`` at the
 #: zero-force quarter-turn state (the default, see :func:`tangent_F2`), ``window`` the
 #: least-squares line over ``F2_window``, ``full`` over every π/2 state
@@ -1092,6 +1095,12 @@ def calibrate(n_vertices=None, shear_modulus=6.0, bending_rigidity=0.2, area=135
             zrow = phi90.rows[idx90[-1]]
             fits, derived, lines = _fits(rows0, rows90, opts, (zrow["alpha13"], zrow["energy_muR0sq"]))
             fsum = _fit_summary(fits, rows0, rows90, lines, opts["F2_construction"])
+            if "tangent" in fsum["F2_constructions"]:
+                # the tangent construction assumes ∂F(α13, π/2)/∂α13 = 0 at its state: say so
+                # when the protocol could not bring the force to zero (it keeps the state)
+                f_res = abs(float(zrow["force_pN"]))
+                fsum["F2_constructions"]["tangent"].update(
+                    zero_force_residual_pN=f_res, at_zero_force=f_res <= ZERO_FORCE_TOL_PN)
             fixed_a, fixed_F = fixed_fit_barrier(FIXED_FITS)
             hold = [r["max_holding_force_pN"] for r in phi90.rows if r["valid"]]
             summary = {

@@ -316,6 +316,9 @@ def print_F2_constructions(result: dict) -> None:
         tr = (f"{_fmt(t.get('shear_rate_tb'), '.4g'):>9s}  {_fmt(t.get('shear_rate_tt'), '.4g'):>9s}  "
               f"({_fmt(t.get('ratio_tb'), '.3f')}, {_fmt(t.get('ratio_tt'), '.3f')})") if t else ""
         print(f" {mark}{name:<10s} {line:<30s} {rms:>8s}  {tr}")
+        if d is not None and d.get("at_zero_force") is False:
+            print(f"    WARNING: the {name} line is taken at a state with a residual force of "
+                  f"{d['zero_force_residual_pN']:.3g} pN, not at zero force (not a stationary point)")
 
 
 # ------------------------------------------------------------------ compare

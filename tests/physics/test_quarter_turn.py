@@ -156,17 +156,20 @@ def test_direct_relaxation_falls_into_the_turned_rest_cell_and_the_checks_say_so
     turned start with the forces free lands there; the checks report it (thin axis on x1,
     pulled patches not at the x1 extremes) — which is why the protocol holds the
     separation first. The symmetric branch's extra holds (mirror, x3 rims) keep even the
-    direct relaxation in the quarter-turn basin: it lands on the protocol's zero-force state."""
+    direct relaxation in the quarter-turn basin, so the protocol tries it first there; the
+    held descent (direct_first=False) reaches the same state: two routes, one state."""
     free, _ = free_zero
     state = free.force([0.0], free.start_x)[0]
     assert free_energy_above_rest(rest, state.x) < 0.01
     assert not state.ok
     assert state.checks["flipped"]
     assert not state.checks["pulled_at_extremes"]
-    direct = setup.force([0.0], setup.start_x)[0]
-    assert direct.ok
-    assert free_energy_above_rest(rest, direct.x) == pytest.approx(free_energy_above_rest(rest, zero_path[-1].x),
-                                                                   abs=1e-3)
+    assert zero_path[-1].record["zero_force_method"].startswith("direct relaxation")
+    held = quarter_turn_zero_force(setup, direct_first=False)
+    assert held[0].record["held_fraction"] == 0.85 and held[-1].ok
+    assert free_energy_above_rest(rest, held[-1].x) == pytest.approx(free_energy_above_rest(rest, zero_path[-1].x),
+                                                                     abs=1e-3)
+    assert held[-1].record["alpha13"] == pytest.approx(zero_path[-1].record["alpha13"], abs=0.005)
 
 
 def test_checks_recognise_the_rest_cell_turned_by_90_degrees(rest, setup):
