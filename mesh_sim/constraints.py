@@ -165,6 +165,11 @@ def _patch(p, name):
     return p
 
 
+def _point(p):
+    """A point (3,) μm; None is the origin."""
+    return np.zeros(3) if p is None else np.asarray(p, dtype=np.float64).reshape(3)
+
+
 def _stiffness(k, name="stiffness"):
     k = float(k)
     if not math.isfinite(k) or k <= 0:
@@ -256,7 +261,7 @@ class CentroidOnAxis:
     def __post_init__(self):
         self.patch = _patch(self.patch, f"{self.name} patch")
         self.axis = _unit(self.axis, f"{self.name} axis")
-        self.point = np.zeros(3) if self.point is None else np.asarray(self.point, dtype=np.float64).reshape(3)
+        self.point = _point(self.point)
         self.stiffness = _stiffness(self.stiffness)
 
     def row(self):
@@ -295,7 +300,7 @@ class CentroidOnPlane:
     def __post_init__(self):
         self.patch = _patch(self.patch, f"{self.name} patch")
         self.normal = _unit(self.normal, f"{self.name} normal")
-        self.point = np.zeros(3) if self.point is None else np.asarray(self.point, dtype=np.float64).reshape(3)
+        self.point = _point(self.point)
         self.stiffness = _stiffness(self.stiffness)
 
     def row(self):
@@ -320,7 +325,7 @@ class MidpointOnPlane:
         self.patch_a = _patch(self.patch_a, f"{self.name} patch_a")
         self.patch_b = _patch(self.patch_b, f"{self.name} patch_b")
         self.normal = _unit(self.normal, f"{self.name} normal")
-        self.point = np.zeros(3) if self.point is None else np.asarray(self.point, dtype=np.float64).reshape(3)
+        self.point = _point(self.point)
         self.stiffness = _stiffness(self.stiffness)
 
     def row(self):
@@ -412,14 +417,9 @@ class ConstraintSet:
                            holding_force_pN=(-item.stiffness * perp).tolist(),
                            holding_force_norm_pN=float(item.stiffness * np.linalg.norm(perp)),
                            residual_um=float(np.linalg.norm(perp)))
-            elif kind == KIND_MIDPOINT_ON_PLANE:
-                dist = float((0.5 * (ca + centroid(x, pb)) - item.point) @ item.normal)
-                rec.update(energy_pNum=0.5 * item.stiffness * dist ** 2,
-                           holding_force_pN=(-item.stiffness * dist * item.normal).tolist(),
-                           holding_force_norm_pN=float(item.stiffness * abs(dist)),
-                           residual_um=abs(dist))
-            elif kind == KIND_ON_PLANE:
-                dist = float((ca - item.point) @ item.normal)
+            elif kind in (KIND_ON_PLANE, KIND_MIDPOINT_ON_PLANE):
+                held = ca if kind == KIND_ON_PLANE else 0.5 * (ca + centroid(x, pb))
+                dist = float((held - item.point) @ item.normal)
                 rec.update(energy_pNum=0.5 * item.stiffness * dist ** 2,
                            holding_force_pN=(-item.stiffness * dist * item.normal).tolist(),
                            holding_force_norm_pN=float(item.stiffness * abs(dist)),
