@@ -20,6 +20,8 @@ Public API (submodules are imported on first use):
                plot_mills_comparison
 - quarter_turn: quarter_turn_start, quarter_turn_setup, phi0_setup,
                quarter_turn_zero_force, equilibrium_checks, tracer_patches (spec 2.4)
+- phase_grid:  phase_hold, relax_at_phase, free_energy_on_phase_grid (the membrane held at
+               any material phase φ: F(α13, φ) on a φ grid, spec 2.5; docs/calibration.md §10)
 - presets:     the accuracy presets fast / standard / precise of the calibration (N,
                tolerance, stretch points) with their stated and measured errors and cost
                (``from mesh_sim.presets import preset``; docs/accuracy.md)
@@ -39,7 +41,9 @@ _EXPORTS = {
     "validation": ("mills_datasets", "run_mills_validation", "compare_with_mills",
                    "plot_mills_comparison"),
     "quarter_turn": ("quarter_turn_start", "quarter_turn_setup", "phi0_setup",
-                     "quarter_turn_zero_force", "equilibrium_checks", "tracer_patches"),
+                     "quarter_turn_zero_force", "equilibrium_checks", "tracer_patches",
+                     "up_down_asymmetry", "mirror_softening"),
+    "phase_grid": ("phase_hold", "relax_at_phase", "free_energy_on_phase_grid"),
 }
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
 __all__ = sorted(_WHERE)

@@ -22,6 +22,7 @@ COMMAND_MODULES = (
     "pipeline.commands.searches",
     "pipeline.commands.scenes",
     "pipeline.commands.calibration",
+    "pipeline.commands.barrier",
 )
 
 

@@ -147,3 +147,34 @@ def test_mirror_hold_acts_on_the_midpoint_only(shape):
     rep = cs.report(shifted)[0]
     assert rep["holding_force_norm_pN"] == pytest.approx(2e3 * 0.01, rel=1e-9)
     assert rep["residual_um"] == pytest.approx(0.01, rel=1e-9)
+
+
+@pytest.mark.parametrize("which", ["orientation", "phase", "both"])
+def test_global_phase_holds_gradients_match_central_differences(shape, which):
+    """The φ-grid's NumPy holds (mesh_sim.phase_grid.HeldConstraintSet): the orientation
+    hold (k/2) m² on the x1–x2 second moment and the phase hold (k/2)(Φ − φ)² on the
+    circular mean of the ellipse-scaled angle change — energy first, the gradient its
+    derivative (central differences, every coordinate of a few vertices)."""
+    from mesh_sim.phase_grid import HeldConstraintSet
+
+    m, x, a, b = shape
+    x_rest = m.vertices
+    y = x.copy()
+    y[:, :2] = y[:, :2] @ np.array([[np.cos(0.4), np.sin(0.4)], [-np.sin(0.4), np.cos(0.4)]])  # turned
+    kw = dict(orientation_stiffness=300.0 if which != "phase" else 0.0,
+              phase_stiffness=800.0 if which != "orientation" else 0.0, phase_target=0.3, phase_ratio=2.5,
+              x_rest=x_rest)
+    cs = HeldConstraintSet([], **kw)
+    g = np.zeros_like(y)
+    cs.energy_gradient(y, g)
+    assert np.abs(g).max() > 1e-3                   # the holds act on this state
+    h = 1e-6
+    for i in (0, 7, 50, 123, len(y) - 1):
+        for d in range(3):
+            yp, ym = y.copy(), y.copy()
+            yp[i, d] += h
+            ym[i, d] -= h
+            fd = (cs.energy_gradient(yp, np.zeros_like(y)) - cs.energy_gradient(ym, np.zeros_like(y))) / (2 * h)
+            assert fd == pytest.approx(g[i, d], abs=1e-6 * (1 + np.abs(g).max()))
+    # no net force: the holds move no centroid
+    np.testing.assert_allclose(g.sum(axis=0), 0.0, atol=1e-9 * (1 + np.abs(g).max()))
