@@ -182,6 +182,101 @@ def read_tree(path) -> dict:
         return get(fh)
 
 
+# --- one run at a time per key ------------------------------------------------------
+class KeyLock:
+    """An exclusive lock on one cache key between processes (POSIX ``flock`` on
+    ``ROOT/locks/<key>.lock``), held while a run computes that key's stage and writes its
+    sweep file or entry. The holder writes who it is (pid, host, stage, scene, start time)
+    into the lock file, so a run that has to wait can say which run holds the key. The
+    kernel drops the lock when its holder exits or is killed: a crashed run never leaves a
+    stale lock behind.
+
+    ``acquire(wait=True, on_wait=callback, timeout=None)``: with wait, block until the
+    lock is free, calling ``on_wait(holder)`` once (holder: the dict the holder wrote, or
+    {} if unreadable) before blocking; timeout (s) raises :class:`KeyBusy` after that long.
+    With wait=False a held key raises :class:`KeyBusy` at once."""
+
+    def __init__(self, path: Path, info: dict):
+        self.path = Path(path)
+        self.info = dict(info)
+        self._fh = None
+
+    def holder(self) -> dict:
+        try:
+            return json.loads(self.path.read_text() or "{}")
+        except (OSError, ValueError):
+            return {}
+
+    def acquire(self, wait: bool = True, on_wait=None, timeout: float | None = None) -> "KeyLock":
+        import fcntl
+        import socket
+        import time
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fh = open(self.path, "a+")
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = self.holder()
+            if not wait:
+                fh.close()
+                raise KeyBusy(self.path, holder) from None
+            if on_wait is not None:
+                on_wait(holder)
+            t0 = time.monotonic()
+            while True:
+                try:
+                    fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    break
+                except BlockingIOError:
+                    if timeout is not None and time.monotonic() - t0 > timeout:
+                        fh.close()
+                        raise KeyBusy(self.path, holder) from None
+                    time.sleep(0.05)
+        info = dict(self.info, pid=os.getpid(), host=socket.gethostname(),
+                    since_utc=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
+        fh.seek(0)
+        fh.truncate()
+        fh.write(json.dumps(info))
+        fh.flush()
+        self._fh = fh
+        return self
+
+    def release(self) -> None:
+        if self._fh is not None:
+            import fcntl
+
+            self._fh.seek(0)
+            self._fh.truncate()
+            self._fh.flush()
+            fcntl.flock(self._fh.fileno(), fcntl.LOCK_UN)
+            self._fh.close()
+            self._fh = None
+
+    def __enter__(self):
+        return self if self._fh is not None else self.acquire()
+
+    def __exit__(self, *exc):
+        self.release()
+        return False
+
+
+class KeyBusy(RuntimeError):
+    """Another run holds a cache key (the message says which run and since when)."""
+
+    def __init__(self, path, holder: dict):
+        self.holder = holder
+        super().__init__(f"{path}: another run holds this cache key: {describe_holder(holder)}")
+
+
+def describe_holder(holder: dict) -> str:
+    """One line naming the run that holds a key (from the lock file's record)."""
+    if not holder:
+        return "a run that has not said who it is"
+    return (f"pid {holder.get('pid', '?')} on {holder.get('host', '?')}, computing stage "
+            f"{holder.get('stage', '?')!s} of scene {holder.get('scene', '?')!s} since {holder.get('since_utc', '?')}")
+
+
 # --- the cache ------------------------------------------------------------------------
 def default_root() -> Path:
     env = os.environ.get(ENV_VAR)
@@ -224,6 +319,11 @@ class Cache:
 
     def sweep_path(self, key: str) -> Path:
         return self.sweeps_dir / f"{key}.h5"
+
+    def lock(self, key: str, **info) -> KeyLock:
+        """The inter-process lock of one key (:class:`KeyLock`; ``info`` is what the holder
+        says of itself: stage, scene)."""
+        return KeyLock(self.root / "locks" / f"{key}.lock", info)
 
     # -- validation
     def check(self, key: str) -> tuple[str, str]:
@@ -359,5 +459,5 @@ def human_size(n: int) -> str:
     return f"{n} B"
 
 
-__all__ = ["Cache", "Entry", "code_hash", "module_source_hash", "stage_key", "canonical_json",
+__all__ = ["Cache", "Entry", "KeyLock", "KeyBusy", "describe_holder", "code_hash", "module_source_hash", "stage_key", "canonical_json",
            "write_tree", "read_tree", "sha256_file", "default_root", "human_size", "ENV_VAR"]

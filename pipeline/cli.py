@@ -91,6 +91,12 @@ def main(argv=None) -> int:
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         sys.stderr.write(f"rbcshear {args.command}: error: {message}\n")
         return 2
+    except RuntimeError as exc:
+        # a run that could not finish (a sweep left incomplete, a key another run holds):
+        # one line, exit status 1 (2 is for bad input)
+        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        sys.stderr.write(f"rbcshear {args.command}: failed: {message}\n")
+        return 1
     except KeyboardInterrupt:
         sys.stderr.write(f"rbcshear {args.command}: interrupted\n")
         return 130

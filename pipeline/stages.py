@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline import units as U
+from pipeline.cache import describe_holder
 
 #: the reduced-model modules every dynamics stage depends on
 _CORE = ("reduced_model.__init__", "reduced_model.coefficients", "reduced_model.integrators",
@@ -437,6 +438,12 @@ def _run_sweep(ctx: Context, stage):
                              coarse_points=adaptive["coarse_points"] if adaptive else None,
                              executor=executor, progress=bar, on_chunk=AFTER_CHUNK)
     bar.close()
+    missing = store.n - int(store.done_mask().sum())
+    if missing:
+        # never store a sweep with points that were not computed as a final result: the
+        # resumable file keeps what is done, and the next run finishes it
+        raise RuntimeError(f"sweep {stage.name}: {missing} of {store.n} points were not computed; the finished "
+                           f"points are kept in {path} and the next run resumes from them")
     result.seconds = time.perf_counter() - t0
     tree = sweep_tree(result, axes, pparams)
     tree["resume"] = to_tree(info)
@@ -713,6 +720,38 @@ def execute(plan, cache, progress=True, log=None, scheduler=None) -> dict:
         ctx.close()
 
 
+def _compute_locked(plan, cache, ctx, s):
+    """Compute and store one stage while holding its key's inter-process lock, so two runs
+    never compute (or write the sweep file of) the same key at once: the second waits,
+    says which run it waits for, and then reuses what the first stored."""
+    waited = []
+
+    def waiting(holder):
+        # on stderr even with --json (stdout stays one JSON object): a run that waits says why
+        waited.append(describe_holder(holder))
+        sys.stderr.write(f"  {s.name}: waiting — another run holds this stage's cache key ({waited[0]})\n")
+
+    with cache.lock(s.key, stage=s.name, scene=plan.scene.name).acquire(on_wait=waiting):
+        if not s.forced:
+            entry = cache.lookup(s.key)
+            if entry is not None:               # the other run finished it meanwhile
+                ctx.results[s.name] = entry.tree()
+                by = f": {waited[0]}" if waited else ""
+                return entry, f"reused (computed meanwhile by another run{by}; entry {s.key[:12]})"
+        if s.cached:  # it was valid at planning time, not any more
+            s.cache_note = "cached entry failed validation: recomputed"
+        ctx.log(f"  {s.name}: computing — {s.why}")
+        tree, files, cleanup = RUNNERS[s.kind](ctx, s)
+        meta = {"stage": s.name, "kind": s.kind, "scene": plan.scene.name,
+                "scene_path": str(plan.scene.path), "params": s.params,
+                "inputs": {i: plan.stage(i).key for i in s.inputs}}
+        entry = cache.store(s.key, meta, tree, files)
+        if cleanup is not None:
+            cleanup()
+    ctx.results[s.name] = tree
+    return entry, "computed" + (f" ({s.cache_note})" if s.cache_note and s.cache_note != "cached" else "")
+
+
 def _execute(plan, cache, ctx) -> dict:
     t_start = time.perf_counter()
     records = []
@@ -724,18 +763,7 @@ def _execute(plan, cache, ctx) -> dict:
             ctx.results[s.name] = entry.tree()
             status = f"reused (cache entry {s.key[:12]}, computed {entry.created})"
         else:
-            if s.cached:  # it was valid at planning time, not any more
-                s.cache_note = "cached entry failed validation: recomputed"
-            ctx.log(f"  {s.name}: computing — {s.why}")
-            tree, files, cleanup = RUNNERS[s.kind](ctx, s)
-            meta = {"stage": s.name, "kind": s.kind, "scene": plan.scene.name,
-                    "scene_path": str(plan.scene.path), "params": s.params,
-                    "inputs": {i: plan.stage(i).key for i in s.inputs}}
-            entry = cache.store(s.key, meta, tree, files)
-            if cleanup is not None:
-                cleanup()
-            ctx.results[s.name] = tree
-            status = "computed" + (f" ({s.cache_note})" if s.cache_note and s.cache_note != "cached" else "")
+            entry, status = _compute_locked(plan, cache, ctx, s)
         ctx.entries[s.name] = entry
         if s.kind == "outputs":
             outputs = materialize(entry, plan.scene.output_folder)

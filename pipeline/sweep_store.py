@@ -49,6 +49,10 @@ def _fields(result) -> list[tuple[str, np.ndarray]]:
     return list(result.arrays())  # the SweepResult's own list of its arrays
 
 
+class SweepFileBusy(RuntimeError):
+    """The sweep file is held by another process (it is never restarted then)."""
+
+
 class SweepStore:
     """One sweep's HDF5 file (see the module docstring)."""
 
@@ -81,6 +85,10 @@ class SweepStore:
                     self.state = "resumed"
                     return self.state
             except (OSError, KeyError, ValueError) as exc:
+                if isinstance(exc, BlockingIOError) or "unable to lock" in str(exc).lower():
+                    # another process has it open: never write an empty file over its work
+                    raise SweepFileBusy(f"{self.path}: the sweep file is open in another process "
+                                        f"(another run computes this sweep); not restarted") from None
                 why = f"unreadable ({type(exc).__name__})"
         self._create()
         self.state = "new" if why is None else f"restarted ({why})"
@@ -253,4 +261,4 @@ def run_sweep(store: SweepStore, models: list, accuracy, initial=None, *,
     return result, info
 
 
-__all__ = ["SweepStore", "run_sweep", "continuation_rows", "SCHEMA", "SCHEMA_VERSION"]
+__all__ = ["SweepStore", "SweepFileBusy", "run_sweep", "continuation_rows", "SCHEMA", "SCHEMA_VERSION"]
