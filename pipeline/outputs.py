@@ -7,13 +7,74 @@ import tempfile
 from pathlib import Path
 
 
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_stale_temps(path) -> list[Path]:
+    """Remove the temporary files of earlier writes of ``path`` whose writer is gone (a
+    killed run cannot clean up after itself): ``.NAME.<pid>.*.tmp<suffix>`` beside it with
+    a pid that no longer runs. Returns the files removed."""
+    path = Path(path)
+    removed = []
+    if not path.parent.is_dir():
+        return removed
+    for f in path.parent.glob(f".{path.name}.*.tmp{path.suffix}"):
+        parts = f.name[len(path.name) + 2:].split(".", 1)
+        if parts and parts[0].isdigit() and not _pid_alive(int(parts[0])):
+            with contextlib.suppress(OSError):
+                f.unlink()
+                removed.append(f)
+    return removed
+
+
+def check_output_file(path, flag: str) -> Path:
+    """Refuse (ValueError naming ``flag``) an output file that cannot be written — a
+    directory in its place, or a file where one of its folders should be — *before* any
+    work, instead of after it."""
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{flag} {str(path)!r}: is a directory; give a file name")
+    _check_parents(path.parent, flag, path)
+    return path
+
+
+def check_output_dir(path, flag: str) -> Path:
+    """Refuse (ValueError naming ``flag``) an output folder that is a file or lies below a
+    file, before any work."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{flag} {str(path)!r}: is a file, not a folder")
+    _check_parents(path.parent, flag, path)
+    return path
+
+
+def _check_parents(folder: Path, flag: str, target: Path) -> None:
+    for p in [folder, *folder.parents]:
+        if p.exists():
+            if not p.is_dir():
+                raise ValueError(f"{flag} {str(target)!r}: {str(p)!r} is a file, so nothing can be written below it")
+            if not os.access(p, os.W_OK | os.X_OK) and p == folder:
+                raise ValueError(f"{flag} {str(target)!r}: the folder {str(p)!r} is not writable")
+            return
+
+
 @contextlib.contextmanager
 def atomic_path(path):
     """Yield a temporary path beside ``path``; on success it replaces ``path`` atomically,
-    on error it is removed and ``path`` is left as it was (nothing half-written)."""
+    on error it is removed and ``path`` is left as it was (nothing half-written). The
+    temporary name carries the writer's pid, so stale ones of killed writers are removed
+    (:func:`remove_stale_temps`)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix, dir=path.parent)
+    remove_stale_temps(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp" + path.suffix, dir=path.parent)
     os.close(fd)
     try:
         yield Path(tmp)

@@ -672,6 +672,8 @@ RUNNERS = {"potentials": _run_potentials, "calibration": _run_calibration,
 # --- execution ------------------------------------------------------------------------
 def preflight(plan) -> None:
     """Refuse (ValueError) a plan that cannot finish, before any stage runs."""
+    from pipeline.outputs import check_output_dir
+    check_output_dir(plan.scene.output_folder, f"{plan.scene.path}: output.folder")
     for s in plan.stages:
         if s.kind == "potentials" and s.params["sha256"] == "missing":
             m = plan.scene.model

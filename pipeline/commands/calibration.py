@@ -192,8 +192,10 @@ def run_calibrate(args) -> dict:
 
     powers = _parse_powers(args.powers)
     out = Path(args.out) if args.out else Path("rbcshear-out") / f"calibration_N{_vertices(args)}.h5"
+    from pipeline.outputs import check_output_file
     if out.exists() and out.is_dir():
         raise ValueError(f"--out {str(out)!r}: is a directory; give a file name such as calibration.h5")
+    check_output_file(out, "--out")          # before the mesh work, not after it
     names = {"n_vertices": "--vertices", "shear_modulus": "--shear-modulus",
              "bending_rigidity": "--bending-rigidity", "area": "--area", "volume": "--volume"}
     extra = {}
@@ -396,6 +398,9 @@ def run_compare(args) -> dict:
     if not (args.tol > 0):
         raise ValueError(f"--tol {args.tol:g}: must be a finite number > 0")
     rates = _parse_rates(args.shear_rates)
+    if not args.no_figures:
+        from pipeline.outputs import check_output_dir
+        check_output_dir(args.out, "--out")  # before the dynamics, not after it
     try:
         cal = read_potentials(path)
     except ValueError as exc:

@@ -167,7 +167,19 @@ def print_cache_list(result) -> None:
               f"{e['stage']:<24s} {e['scene']}{flag}")
 
 
+#: the stage names a plan gives (pipeline.scenes.build_stages), and so the names entries carry
+STAGE_NAMES = ("calibration", "comparison", "ks_closed_form", "lock_window", "outputs", "potentials",
+               "return_map", "sensitivity", "sweep", "sweep_calibrated", "sweep_down", "sweep_fixed_fits",
+               "sweep_up", "trajectory", "transitions")
+
+
+def _known_stages() -> tuple:
+    return STAGE_NAMES
+
+
 def cache_clean_handler(args) -> dict:
+    if args.stage is not None and args.stage not in _known_stages():
+        raise ValueError(f"--stage {args.stage!r}: not a stage name; accepted: {', '.join(_known_stages())}")
     from pipeline.cache import Cache
     return Cache().clean(stage=args.stage)
 

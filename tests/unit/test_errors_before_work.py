@@ -1,0 +1,90 @@
+"""User errors are refused before any work, in one line naming the flag or key (issue 11
+item 5): output paths that cannot be written, unknown stage names; and stale temporary
+files of killed writers are removed."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+
+import pytest
+
+from pipeline.cli import main
+
+
+def _run(argv, capsys):
+    code = main(argv)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_calibrate_out_below_a_file_is_refused_before_the_mesh_work(tmp_path, capsys, monkeypatch):
+    blocker = tmp_path / "FILE"
+    blocker.write_text("x")
+    called = []
+    monkeypatch.setattr("pipeline.calibration.calibrate", lambda *a, **k: called.append(1))
+    t0 = time.perf_counter()
+    code, out, err = _run(["calibrate", "--out", str(blocker / "x.h5")], capsys)
+    assert code == 2 and out == "" and not called
+    assert len(err.strip().splitlines()) == 1 and "--out" in err and "is a file" in err
+    assert time.perf_counter() - t0 < 5
+
+
+def test_compare_out_that_is_a_file_is_refused_before_the_dynamics(tmp_path, capsys, monkeypatch):
+    blocker = tmp_path / "FILE"
+    blocker.write_text("x")
+    monkeypatch.setattr("pipeline.comparison.compare", lambda *a, **k: pytest.fail("computed"))
+    code, out, err = _run(["compare", "--out", str(blocker)], capsys)
+    assert code == 2 and "--out" in err and "is a file" in err and len(err.strip().splitlines()) == 1
+
+
+def test_scene_output_folder_that_is_a_file_is_refused_before_any_stage(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "blocker").write_text("x")
+    (tmp_path / "s.toml").write_text('compute = "staircase"\n[model]\nkind = "fixed"\naxes = [1.0, 0.25, 1.0]\n'
+                                     'U_e = 0.78\n[sweep.x]\nparameter = "eta_eff"\nstart = 0.5\nstop = 2.0\n'
+                                     'points = 4\n[output]\nfolder = "blocker"\n')
+    import pipeline.stages as st
+    monkeypatch.setattr(st, "RUNNERS", {k: (lambda *a: pytest.fail("a stage ran")) for k in st.RUNNERS})
+    code, out, err = _run(["run", str(tmp_path / "s.toml")], capsys)
+    assert code == 2 and "output.folder" in err and "is a file" in err
+
+
+def test_cache_clean_of_an_unknown_stage_names_the_accepted_ones(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("RBCSHEAR_CACHE", str(tmp_path / "cache"))
+    code, out, err = _run(["cache", "clean", "--stage", "bogus"], capsys)
+    assert code == 2 and "--stage 'bogus'" in err and "sweep" in err
+
+
+def test_stage_names_cover_every_bundled_plan(tmp_path):
+    from pipeline.cache import Cache
+    from pipeline.commands.scenes import STAGE_NAMES
+    from pipeline.scenes import bundled_scenes, load_scene, make_plan
+
+    for path in bundled_scenes():
+        for s in make_plan(load_scene(path), Cache(tmp_path)).stages:
+            assert s.name in STAGE_NAMES, (path.stem, s.name)
+
+
+def test_a_killed_writers_temporary_file_is_removed_by_the_next_write(tmp_path):
+    """A writer killed inside atomic_path leaves .NAME.<pid>.*.tmp behind; the next write
+    of the same file removes it (a live writer's temp file is left alone)."""
+    from pipeline.outputs import atomic_path
+
+    target = tmp_path / "cal.h5"
+    code = ("import os, time; from pipeline.outputs import atomic_path\n"
+            f"with atomic_path({str(target)!r}) as tmp:\n"
+            "    tmp.write_bytes(b'half'); print(tmp, flush=True); time.sleep(60)\n")
+    child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    stale = child.stdout.readline().strip()
+    assert os.path.exists(stale)
+    with atomic_path(target) as tmp:        # the writer is alive: its file stays
+        tmp.write_bytes(b"one")
+    assert os.path.exists(stale)
+    child.kill()
+    child.wait()
+    with atomic_path(target) as tmp:
+        tmp.write_bytes(b"two")
+    assert not os.path.exists(stale) and target.read_bytes() == b"two"
+    assert [p.name for p in tmp_path.iterdir()] == ["cal.h5"]
