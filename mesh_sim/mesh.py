@@ -11,6 +11,8 @@ connectivity fixed). The rest disk lies in the x1–x3 plane, symmetry axis x2.
 """
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 import os
 import tempfile
@@ -416,10 +418,15 @@ def read_mesh(path):
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise ValueError(f"mesh file {path!r}: no such file")
+    said = io.StringIO()
     try:
-        m = meshio.read(path)
-    except Exception as exc:  # meshio raises many kinds
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        # some meshio readers print an error and call exit(1): keep their words, not their exit
+        with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
+            m = meshio.read(path)
+    except (Exception, SystemExit) as exc:  # meshio raises many kinds
+        lines = [t for t in (said.getvalue().strip().splitlines() + str(exc).splitlines()) if t.strip()]
+        msg = lines[0] if lines else type(exc).__name__
+        msg = msg[len("Error: "):] if msg.startswith("Error: ") else msg
         raise ValueError(f"mesh file {path!r}: unreadable ({msg})") from None
     tri = [c.data for c in m.cells if c.type == "triangle"]
     if not tri:

@@ -88,3 +88,13 @@ def test_a_killed_writers_temporary_file_is_removed_by_the_next_write(tmp_path):
         tmp.write_bytes(b"two")
     assert not os.path.exists(stale) and target.read_bytes() == b"two"
     assert [p.name for p in tmp_path.iterdir()] == ["cal.h5"]
+
+
+def test_an_unreadable_mesh_file_is_one_line_and_exit_2(tmp_path, capsys):
+    """meshio's vtu reader prints 'Error: …' and exits 1 by itself; the command keeps its
+    words in one line of its own and exits 2."""
+    bad = tmp_path / "garbage.vtu"
+    bad.write_text("garbage\n")
+    code, out, err = _run(["mesh", "--mesh-file", str(bad)], capsys)
+    assert code == 2 and out == ""
+    assert err.strip().splitlines() == [err.strip()] and "--mesh-file" in err and "unreadable" in err
