@@ -102,12 +102,16 @@ def main(argv=None) -> int:
         return 130
     if result is None:
         return 0
+    status = result.pop("__exit_status__", 0) if isinstance(result, dict) else 0
     if getattr(args, "json", False):
         print_json(result)
     else:
         printer = getattr(args, "printer", None)
         (printer or print_table)(result)
-    return 0
+    if status:
+        reason = result.get("undetermined_reason") or "the run could not answer"
+        sys.stderr.write(f"rbcshear {args.command}: undetermined: {reason}\n")
+    return status
 
 
 if __name__ == "__main__":

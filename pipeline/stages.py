@@ -438,7 +438,8 @@ def _run_sweep(ctx: Context, stage):
                              coarse_points=adaptive["coarse_points"] if adaptive else None,
                              executor=executor, progress=bar, on_chunk=AFTER_CHUNK)
     bar.close()
-    missing = store.n - int(store.done_mask().sum())
+    # (an adaptive sweep fills settled cells by inference: only the points it asks for are done)
+    missing = 0 if adaptive else store.n - int(store.done_mask().sum())
     if missing:
         # never store a sweep with points that were not computed as a final result: the
         # resumable file keeps what is done, and the next run finishes it

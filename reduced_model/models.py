@@ -81,6 +81,10 @@ class KSModel:
         return False
 
 
+#: the largest reduced barrier accepted (tank-treading stops near U_e ≈ 0.8 at 1 : 0.25 : 1)
+MAX_U_E = 1.0e4
+
+
 @dataclass(frozen=True)
 class FixedShapeModel:
     """Fixed ellipsoid with an elastic barrier (spec 1.2).
@@ -101,6 +105,10 @@ class FixedShapeModel:
         object.__setattr__(self, "axes", validate_axes(self.axes))
         object.__setattr__(self, "eta_eff", require_finite("eta_eff", self.eta_eff, positive=True))
         object.__setattr__(self, "U_e", require_finite("U_e", self.U_e, nonnegative=True))
+        if self.U_e > MAX_U_E:
+            raise ValueError(f"U_e={self.U_e:g}: must be <= {MAX_U_E:g} (the barrier then pins the membrane "
+                             f"whatever the flow: the cell tumbles, and the stiff integration costs grow "
+                             f"∝ U_e without telling anything new)")
         potential_code(self.potential)
 
     @classmethod

@@ -14,9 +14,17 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from reduced_model import integrators as _int
-from reduced_model.simulate import Accuracy, Run, frequency_units, run
+from reduced_model.simulate import Accuracy, Run, frequency_units, reduce_angles, run
 
 REGIMES = ("TT", "TB", "locked", "intermittent")
+#: the regime of a run that cannot be trusted (failed, measured nothing, did not settle);
+#: ``Classification.undetermined_reason`` says why
+UNDETERMINED = "undetermined"
+#: a TT or TB orbit has settled when its swinging amplitudes (θ, α13) agree between the two
+#: halves of the measurement to SETTLE_ABSOLUTE + SETTLE_RELATIVE × amplitude (rad, α13):
+#: amplitudes are 10⁻⁵ … 10⁻¹, and 1 % is below every digit the tables print
+SETTLE_ABSOLUTE = 1e-5
+SETTLE_RELATIVE = 1e-2
 #: largest p tried when looking for p:q locking on the return map
 MAX_LOCK_PERIOD = 12
 #: a p:q cycle is accepted when |φ_{n+p} − φ_n + qπ| stays below this (rad) on every
@@ -118,6 +126,9 @@ class Classification:
     status: str = "ok"
     n_steps: int = 0
     measured_time: float = 0.0
+    settled: bool | None = None     # TT/TB: the swinging envelope is stationary (None: not measurable)
+    envelope_change: float = math.nan  # see envelope_change(); ≤ SETTLE_ABSOLUTE when settled
+    undetermined_reason: str = ""   # why the regime is "undetermined" (empty otherwise)
 
     @property
     def f_theta_per_tau(self) -> float:
@@ -166,6 +177,40 @@ def swinging_statistics(run_: Run, f_phi: float) -> dict:
     stats["t_delta_max"] = _wrapped_lag(t_th_max, t_al_max, period)
     stats["t_delta_min"] = _wrapped_lag(t_th_min, t_al_min, period)
     return stats
+
+
+def envelope_change(run_: Run) -> float:
+    """How much the swinging envelope still changes within the measurement: the
+    peak-to-peak amplitudes of θ (when it swings) and of α13 over the first and the second
+    half of the measurement, from their extrema events; returns the largest
+    |A₂ − A₁| − SETTLE_RELATIVE · max(A₁, A₂) (rad or α13 units; ≤ SETTLE_ABSOLUTE when
+    settled). A decaying transient (a relaxation slower than the transient) shrinks
+    between the halves; a stationary orbit — periodic or quasi-periodic — does not. NaN
+    when no variable has at least two maxima and two minima in each half."""
+    t0, t1 = run_.t_start, run_.t_end
+    mid = 0.5 * (t0 + t1)
+    worst = math.nan
+    for kmax, kmin, col in ((_int.EV_THETA_MAX, _int.EV_THETA_MIN, 1), (_int.EV_ALPHA_MAX, _int.EV_ALPHA_MIN, 3)):
+        hi, lo = run_.events_of(kmax), run_.events_of(kmin)
+        amps = []
+        for a, b in ((t0, mid), (mid, t1 + 1e-12)):
+            h = hi[(hi[:, 0] >= a) & (hi[:, 0] < b), col]
+            m = lo[(lo[:, 0] >= a) & (lo[:, 0] < b), col]
+            if h.size < 2 or m.size < 2:
+                break
+            amps.append(float(h.max() - m.min()))
+        if len(amps) == 2:
+            change = abs(amps[1] - amps[0]) - SETTLE_RELATIVE * max(amps)
+            worst = change if math.isnan(worst) else max(worst, change)
+    return worst
+
+
+def undetermined(c: Classification, reason: str) -> Classification:
+    """The classification ``c`` marked undetermined (its measured numbers kept for a look,
+    the regime not to be trusted), with the reason."""
+    from dataclasses import replace
+
+    return replace(c, regime=UNDETERMINED, ratio=None, undetermined_reason=reason)
 
 
 def classify_run(run_: Run) -> Classification:
@@ -238,7 +283,9 @@ def classify_run(run_: Run) -> Classification:
         swing["phi_mean"] = swing["phi_amplitude"] = math.nan
     if regime != "TT":
         swing["T_tt"] = swing["t_delta_max"] = swing["t_delta_min"] = math.nan
-    return Classification(
+    drift = envelope_change(run_) if regime in ("TT", "TB") else math.nan
+    settled = None if math.isnan(drift) else bool(drift <= SETTLE_ABSOLUTE)
+    out = Classification(
         regime=regime, ratio=ratio, f_theta=ft.value, f_phi=fp.value,
         f_theta_stderr=ft.stderr, f_phi_stderr=fp.stderr,
         rotation_number=rho, rotation_number_stderr=rho_se,
@@ -246,7 +293,14 @@ def classify_run(run_: Run) -> Classification:
         swinging=swing, shear_rate=frequency_units(model),
         lock_residual=lock_residual, method=run_.method_name,
         status=_int.STATUS_MESSAGES[run_.status], n_steps=int(s[_int.S_N_STEPS]),
-        measured_time=duration)
+        measured_time=duration, settled=settled, envelope_change=drift)
+    if run_.status != _int.STATUS_OK:
+        return undetermined(out, f"the integration failed ({out.status})")
+    if not duration > 0:
+        return undetermined(out, "nothing was measured (measurement time 0)")
+    if not (np.all(np.isfinite(run_.y_final)) and math.isfinite(ft.value) and math.isfinite(fp.value)):
+        return undetermined(out, "the final state or the frequencies are not finite")
+    return out
 
 
 def near_rational(rho: float, max_period: int = MAX_LOCK_PERIOD, rel_tol: float = 2e-3):
@@ -281,6 +335,9 @@ def next_run(c: Classification, accuracy: Accuracy) -> Accuracy | None:
       relative value: also a measurement four times longer (an intermittent orbit's mean
       frequency converges like 1/T).
     """
+    if c.regime in ("TT", "TB") and c.settled is False:
+        # still relaxing onto its cycle: a longer transient, from where it is
+        return accuracy.but(t_transient=max(4.0 * accuracy.t_transient, 100.0))
     if c.regime != "intermittent":
         return None
     approaching = near_rational(c.rotation_number) is not None
@@ -304,7 +361,7 @@ def classify(model, accuracy: Accuracy = Accuracy(), initial=None, extensions: i
     ``extensions`` times; the result says how long it ran in all (``measured_time`` is
     the last measurement).
     """
-    last = run(model, accuracy, initial)
+    last = run(model, accuracy, reduce_angles(initial))
     result = classify_run(last)
     current = accuracy
     for _ in range(int(extensions)):
@@ -313,4 +370,13 @@ def classify(model, accuracy: Accuracy = Accuracy(), initial=None, extensions: i
             break
         last = run(model, current, last.y_final)
         result = classify_run(last)
-    return result
+    return settled_or_undetermined(result)
+
+
+def settled_or_undetermined(c: Classification) -> Classification:
+    """After the extensions: a TT or TB run whose returns still drift is undetermined."""
+    if c.regime in ("TT", "TB") and c.settled is False:
+        return undetermined(c, f"did not settle: its swinging amplitude still changes by {c.envelope_change:.2g} "
+                               f"beyond 1 % between the halves of the measurement after the longest transient; "
+                               f"raise t_transient")
+    return c

@@ -914,13 +914,15 @@ def finite_run_boundary(model, kind: str, bracket, tol, accuracy: Accuracy = Acc
     cell, U_e for a fixed shape) on classify(...).regime == kind with a finite run
     (``accuracy``), to tol. It is biased towards the rotating side: near γ̇*_tb φ turns
     at a rate ∝ √(γ̇* − γ̇*_tb) and is counted as bounded while it makes fewer than two
-    turns in the run (likewise θ below γ̇*_tt)."""
-    from reduced_model.observables import classify
+    turns in the run (likewise θ below γ̇*_tt). One run per point, classified by its
+    counts alone (classify_run: no extension, no settle test — that is the estimator)."""
+    from reduced_model.observables import classify_run
+    from reduced_model.simulate import reduce_angles, run
     factory, want_low, _, _ = _transition_family(model, kind)
     lo, hi = bracket
 
     def low_side(x):
-        return (classify(factory(x), accuracy, initial).regime == kind) == want_low
+        return (classify_run(run(factory(x), accuracy, reduce_angles(initial))).regime == kind) == want_low
 
     for _ in range(8):
         if low_side(lo):

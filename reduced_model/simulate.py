@@ -134,6 +134,20 @@ class Run:
         return {v: k for k, v in _int.METHOD_CODES.items()}[self.method]
 
 
+def reduce_angles(initial):
+    """A user's initial (θ, φ[, α13]) with θ and φ reduced modulo π into [−π/2, π/2] (the
+    equations are π-periodic), so that a huge angle (1e16) does not leave the section
+    events without resolution; None stays None. Continuations pass their states on
+    unreduced (they are already in range, and a resumed run must be bit-identical)."""
+    if initial is None:
+        return None
+    vals = [float(v) for v in np.ravel(initial)]
+    for i in (0, 1):
+        if i < len(vals) and math.isfinite(vals[i]):
+            vals[i] = math.remainder(vals[i], math.pi)
+    return vals
+
+
 def initial_state(model, initial) -> np.ndarray:
     y0 = np.zeros(3)
     if initial is not None:

@@ -36,8 +36,8 @@ import numpy as np
 from reduced_model import integrators as _int
 from reduced_model.rhs import model_tag
 from reduced_model.models import DeformableModel, FixedShapeModel, KSModel
-from reduced_model.observables import classify_run, next_run
-from reduced_model.simulate import Accuracy, Run, initial_state, choose_method
+from reduced_model.observables import classify_run, next_run, settled_or_undetermined
+from reduced_model.simulate import Accuracy, Run, choose_method, initial_state, reduce_angles
 
 #: integer codes of the regimes in a SweepResult (−1: the integration failed)
 REGIME_CODES = {"TT": 0, "TB": 1, "locked": 2, "intermittent": 3}
@@ -328,6 +328,7 @@ def _classify_points(models, code, y0, accuracy: Accuracy, extensions: int):
             for i, r in zip(todo, again):
                 runs[i] = r
                 results[i] = classify_run(r)
+    results = [settled_or_undetermined(c) for c in results]
     return _classify_runs(runs, results), runs
 
 
@@ -367,12 +368,12 @@ def initial_states(models, initial) -> np.ndarray:
     an (n, 2|3) array, or None (zeros)."""
     n = len(models)
     if initial is None or np.ndim(initial) == 1:
-        y = initial_state(models[0], initial)
+        y = initial_state(models[0], reduce_angles(initial))
         return np.tile(y, (n, 1))
     arr = np.asarray(initial, dtype=float)
     if arr.ndim != 2 or arr.shape[0] != n or arr.shape[1] not in (2, 3):
         raise ValueError(f"initial must be THETA PHI [ALPHA13] or an array ({n}, 2|3); got shape {arr.shape}")
-    return np.stack([initial_state(m, row) for m, row in zip(models, arr)])
+    return np.stack([initial_state(m, reduce_angles(row)) for m, row in zip(models, arr)])
 
 
 def sweep(models: Sequence, accuracy: Accuracy = Accuracy(), initial=None, *,

@@ -103,6 +103,11 @@ def build_model(args):
                            fa_shape_term=bool(args.fa_shape_term))
 
 
+#: a result key the command line pops before printing: the exit status of a run that
+#: completed but could not answer (pipeline.cli.main)
+EXIT_STATUS = "__exit_status__"
+
+
 def classify_handler(args) -> dict:
     from reduced_model.keller_skalak import ks_closed_form
     from reduced_model.observables import classify
@@ -125,6 +130,8 @@ def classify_handler(args) -> dict:
     out.update({k: v for k, v in result.as_dict().items() if k not in out})
     if args.model == "fixed":
         out["U_e"] = model.U_e
+    if result.regime == "undetermined":
+        out[EXIT_STATUS] = 1   # printed in full, and the command says it failed
     return out
 
 
@@ -134,6 +141,8 @@ def print_classification(result: dict) -> None:
     head = f"regime: {result['regime']}"
     if result.get("ratio"):
         head += f" {result['ratio'][0]}:{result['ratio'][1]}"
+    if result.get("undetermined_reason"):
+        head += f" — {result['undetermined_reason']} (the numbers below are not to be trusted)"
     print(head)
     print_table({k: v for k, v in result.items() if k not in ("regime", "ratio")}, indent="  ")
 
