@@ -92,17 +92,27 @@ def main(argv=None) -> int:
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         sys.stderr.write(f"rbcshear {args.command}: error: {message}\n")
         return 2
+    except RuntimeError as exc:
+        # a run that could not finish (a sweep left incomplete, a key another run holds):
+        # one line, exit status 1 (2 is for bad input)
+        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        sys.stderr.write(f"rbcshear {args.command}: failed: {message}\n")
+        return 1
     except KeyboardInterrupt:
         sys.stderr.write(f"rbcshear {args.command}: interrupted\n")
         return 130
     if result is None:
         return 0
+    status = result.pop("__exit_status__", 0) if isinstance(result, dict) else 0
     if getattr(args, "json", False):
         print_json(result)
     else:
         printer = getattr(args, "printer", None)
         (printer or print_table)(result)
-    return 0
+    if status:
+        reason = result.get("undetermined_reason") or "the run could not answer"
+        sys.stderr.write(f"rbcshear {args.command}: undetermined: {reason}\n")
+    return status
 
 
 if __name__ == "__main__":
