@@ -17,3 +17,12 @@ def finite_float(text: str) -> float:
     if not _math.isfinite(value):
         raise _argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
     return value
+
+
+def format_value(v, spec: str = ".4g") -> str:
+    """A table cell: '-' for None, 'nan' for a non-finite float, else format(v, spec)."""
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return format(v, spec) if _math.isfinite(v) else "nan"
+    return str(v)

@@ -28,7 +28,7 @@ import sys
 import time
 from pathlib import Path
 
-from pipeline.commands import finite_float
+from pipeline.commands import finite_float, format_value
 
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
@@ -258,11 +258,7 @@ def run_barrier(args) -> dict:
 
 
 def _fmt(v, spec=".4f"):
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return format(v, spec) if math.isfinite(v) else "nan"
-    return str(v)
+    return format_value(v, spec)
 
 
 def _print_block(b) -> None:

@@ -28,7 +28,7 @@ import math
 import os
 import sys
 from pathlib import Path
-from pipeline.commands import finite_float
+from pipeline.commands import finite_float, format_value
 
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
@@ -232,11 +232,7 @@ def run_calibrate(args) -> dict:
 
 
 def _fmt(v, spec=".4g"):
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return format(v, spec) if math.isfinite(v) else "nan"
-    return str(v)
+    return format_value(v, spec)
 
 
 def print_calibrate(result: dict) -> None:
