@@ -45,6 +45,13 @@ DEFAULT_SEPARATION_STIFFNESS = 1.0e4   # pN/μm
 DEFAULT_AXIS_STIFFNESS = 5.0e3         # pN/μm
 
 
+#: a bead contact covers at most this share of the vertices (the Mills beads: ~2 %)
+MAX_PATCH_SHARE = 0.25
+#: displacement control refuses separations below this fraction of the start separation:
+#: closer, the bead contacts are pushed through the cell (an indentation, spec 2.3)
+MIN_SEPARATION_FRACTION = 0.4
+
+
 def end_patches(x, contact_diameter_um=DEFAULT_CONTACT_DIAMETER_UM, patch_fraction=None, axis=0):
     """Vertex patches at the two ends of the cell along coordinate ``axis`` (0 = x1).
 
@@ -76,6 +83,12 @@ def end_patches(x, contact_diameter_um=DEFAULT_CONTACT_DIAMETER_UM, patch_fracti
         if len(patch) == 0:
             patch = np.array([int(np.argmin(np.linalg.norm(x - p, axis=1)))])
         out.append(patch)
+    share = max(len(q) for q in out) / n
+    if np.intersect1d(out[0], out[1]).size or share > MAX_PATCH_SHARE:
+        raise ValueError(f"contact_diameter_um={d:g}: the two bead contacts would "
+                         f"{'overlap' if np.intersect1d(out[0], out[1]).size else f'each hold {share:.0%} of the vertices'}"
+                         f"; two separate contacts at the ends need each at most {MAX_PATCH_SHARE:.0%} of the "
+                         f"membrane (here a diameter well below the cell's {float(coord.max() - coord.min()):.1f} um)")
     return out[0], out[1]
 
 
@@ -265,6 +278,11 @@ def stretch_displacement_control(rest, separations_um, patches=None,
     if patches is None:
         patches = end_patches(rest.vertices, contact_diameter_um, patch_fraction)
     d_rest = float((centroid(x, patches[0]) - centroid(x, patches[1])) @ E1)
+    low = MIN_SEPARATION_FRACTION * d_rest
+    for s in seps:
+        if s < low:
+            raise ValueError(f"separations={s:g}: must be >= {low:.3g} um ({MIN_SEPARATION_FRACTION:g} of the start "
+                             f"separation {d_rest:.3g} um); closer, the bead contacts are pushed through the cell")
     curve = StretchCurve("displacement", patches=patches, parameters=dict(
         contact_diameter_um=contact_diameter_um, patch_fraction=patch_fraction,
         patch_sizes=[int(len(patches[0])), int(len(patches[1]))], hold_on_axis=hold_on_axis,

@@ -270,6 +270,13 @@ def run_stretch(args) -> dict:
             if args.max_substep is not None:
                 common["max_substep_um"] = args.max_substep
             curve = stretch_displacement_control(rest, values, **common)
+    except ValueError as exc:
+        msg = str(exc)
+        for key, flag in (("contact_diameter_um=", "--contact-diameter "), ("separations=", "--separations "),
+                          ("patch_fraction=", "--patch-fraction ")):
+            if msg.startswith(key):
+                msg = flag + msg[len(key):]
+        raise ValueError(msg) from None
     finally:
         if bar is not None:
             bar.close()

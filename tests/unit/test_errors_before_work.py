@@ -98,3 +98,16 @@ def test_an_unreadable_mesh_file_is_one_line_and_exit_2(tmp_path, capsys):
     code, out, err = _run(["mesh", "--mesh-file", str(bad)], capsys)
     assert code == 2 and out == ""
     assert err.strip().splitlines() == [err.strip()] and "--mesh-file" in err and "unreadable" in err
+
+
+@pytest.mark.parametrize("argv, flag, words", [
+    (["--forces", "0,50", "--contact-diameter", "100"], "--contact-diameter", "overlap"),
+    (["--separations", "0.5"], "--separations", "pushed through the cell"),
+])
+def test_stretches_that_mean_nothing_are_refused_with_the_reason(argv, flag, words, capsys):
+    """Both bead contacts covering the whole mesh, or pushed 0.5 um apart through the cell,
+    gave 'converged' states that mean nothing; now one line naming the flag, exit 2."""
+    code, out, err = _run(["stretch", "--vertices", "300", *argv], capsys)
+    assert code == 2 and out == ""
+    assert err.strip().startswith(f"rbcshear stretch: error: {flag}") and words in err
+    assert len(err.strip().splitlines()) == 1
