@@ -22,6 +22,7 @@ from __future__ import annotations
 import datetime as _dt
 import hashlib
 import json
+import math
 import platform
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,7 +34,9 @@ from pipeline.outputs import atomic_path
 from reduced_model.coefficients import FUNCTION_NAMES, CoefficientSet
 
 SCHEMA = "rbcshear.potentials"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+#: versions this reader reads (1: the fits and equilibria under the checksum; 2: every steering byte)
+READABLE_VERSIONS = (1, 2)
 FAMILIES = ("phi0", "phi90")
 
 
@@ -77,6 +80,8 @@ def mesh_sha256(vertices, faces, r0=None) -> str:
 
 
 def _payload_sha256(fits: dict[str, PolynomialFit], equilibria: dict) -> str:
+    """SHA-256 of the fits' arrays and the equilibria (schema version 1's checksum; still
+    part of version 2's, see :func:`_steering_sha256`)."""
     h = hashlib.sha256()
     for name in sorted(fits):
         f = fits[name]
@@ -88,6 +93,20 @@ def _payload_sha256(fits: dict[str, PolynomialFit], equilibria: dict) -> str:
         for key in sorted(equilibria[fam]):
             h.update(f"{fam}/{key}".encode())
             h.update(np.ascontiguousarray(equilibria[fam][key]).tobytes())
+    return h.hexdigest()
+
+
+def _steering_sha256(fits: dict[str, PolynomialFit], equilibria: dict, alpha13_max: float, parameters: dict) -> str:
+    """SHA-256 of every byte that steers a result read from the file (schema version 2):
+    the payload of :func:`_payload_sha256`, each fit's attributes (α13 range, residual,
+    point count, units), α13_max and the parameters (as stored, JSON)."""
+    h = hashlib.sha256(_payload_sha256(fits, equilibria).encode())
+    for name in sorted(fits):
+        f = fits[name]
+        h.update(json.dumps([name, [float(v) for v in f.x_range], float(f.rms_residual), int(f.n_points),
+                             str(f.units)]).encode())
+    h.update(np.float64(alpha13_max).tobytes())
+    h.update(json.dumps({k: parameters[k] for k in sorted(parameters)}, sort_keys=True).encode())
     return h.hexdigest()
 
 
@@ -132,6 +151,9 @@ def write_potentials(path, calibration: Calibration) -> Path:
             fh.attrs["schema_version"] = SCHEMA_VERSION
             fh.attrs["alpha13_max"] = float(calibration.alpha13_max)
             fh.attrs["payload_sha256"] = _payload_sha256(calibration.fits, calibration.equilibria)
+            params = json.loads(json.dumps(calibration.parameters))   # what the file will hold
+            fh.attrs["steering_sha256"] = _steering_sha256(calibration.fits, calibration.equilibria,
+                                                           float(calibration.alpha13_max), params)
             g = fh.create_group("fits")
             for name, fit in calibration.fits.items():
                 fg = g.create_group(name)
@@ -189,8 +211,9 @@ def read_potentials(path) -> Calibration:
             if schema != SCHEMA:
                 _fail(path, f"schema is {schema!r}, expected {SCHEMA!r}")
             version = int(fh.attrs.get("schema_version", -1))
-            if version != SCHEMA_VERSION:
-                _fail(path, f"schema_version {version} is not supported (this reader reads {SCHEMA_VERSION})")
+            if version not in READABLE_VERSIONS:
+                _fail(path, f"schema_version {version} is not supported (this reader reads "
+                            f"{', '.join(map(str, READABLE_VERSIONS))})")
             if "fits" not in fh:
                 _fail(path, "it has no /fits group")
             fits = {}
@@ -208,9 +231,14 @@ def read_potentials(path) -> Calibration:
                     _fail(path, f"fit {name!r} has inconsistent shapes")
                 if not (np.all(np.isfinite(coef)) and np.all(np.isfinite(cov))):
                     _fail(path, f"fit {name!r} holds non-finite numbers")
-                rng = tuple(float(v) for v in g.attrs["alpha13_range"])
-                fits[name] = PolynomialFit(name, powers, coef, cov, float(g.attrs["rms_residual"]),
-                                           rng, int(g.attrs["n_points"]), str(g.attrs["units"]))
+                rng = tuple(float(v) for v in np.ravel(g.attrs["alpha13_range"]))
+                rms, npts = float(g.attrs["rms_residual"]), int(g.attrs["n_points"])
+                if len(rng) != 2 or not (math.isfinite(rng[0]) and math.isfinite(rng[1]) and -1 < rng[0] < rng[1] < 1):
+                    _fail(path, f"fit {name!r} has an alpha13 range {rng} (finite lo < hi within (-1, 1) required)")
+                if not (math.isfinite(rms) and rms >= 0) or npts < 0 or len(set(powers)) != len(powers) \
+                        or min(powers, default=0) < 0 or max(powers, default=0) > 8:
+                    _fail(path, f"fit {name!r} has impossible attributes (residual {rms}, points {npts}, powers {powers})")
+                fits[name] = PolynomialFit(name, powers, coef, cov, rms, rng, npts, str(g.attrs["units"]))
             equilibria, units = {}, {}
             if "equilibria" in fh:
                 for fam, tg in fh["equilibria"].items():
@@ -222,6 +250,9 @@ def read_potentials(path) -> Calibration:
             stored = fh.attrs.get("payload_sha256")
             if stored != _payload_sha256(fits, equilibria):
                 _fail(path, "its content does not match its checksum (corrupted)")
+            alpha13_max = float(fh.attrs["alpha13_max"])
+            if not (math.isfinite(alpha13_max) and 0.0 < alpha13_max < 1.0):
+                _fail(path, f"alpha13_max = {alpha13_max} (0 < alpha13_max < 1 required)")
             mesh = None
             if "mesh" in fh:
                 mg = fh["mesh"]
@@ -231,6 +262,10 @@ def read_potentials(path) -> Calibration:
                 if mesh_sha256(mesh["vertices"], mesh["faces"], mesh.get("r0")) != mesh["sha256"]:
                     _fail(path, "its mesh does not match its hash (corrupted)")
             params = {k: json.loads(v) for k, v in fh["parameters"].attrs.items()} if "parameters" in fh else {}
+            if version >= 2 and fh.attrs.get("steering_sha256") != _steering_sha256(fits, equilibria, alpha13_max,
+                                                                                      params):
+                _fail(path, "its fit attributes, alpha13_max or parameters do not match its checksum "
+                            "(altered or corrupted)")
             prov = {}
             if "provenance" in fh:
                 for k, v in fh["provenance"].attrs.items():
@@ -238,12 +273,14 @@ def read_potentials(path) -> Calibration:
                         prov[k] = json.loads(v)
                     except (TypeError, json.JSONDecodeError):
                         prov[k] = v
-            return Calibration(fits=fits, alpha13_max=float(fh.attrs["alpha13_max"]),
+            return Calibration(fits=fits, alpha13_max=alpha13_max,
                                equilibria=equilibria, equilibria_units=units, mesh=mesh,
                                parameters=params, provenance=prov, source=str(path))
     except PotentialsFileError:
         raise
-    except (OSError, KeyError, ValueError) as exc:
+    except (OSError, KeyError, ValueError, TypeError, AttributeError, IndexError, UnicodeDecodeError,
+            OverflowError, RuntimeError) as exc:
+        # whatever a damaged byte makes of a value, the answer is a refusal, never a traceback
         _fail(path, f"it is damaged ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})")
 
 

@@ -15,6 +15,7 @@ only for a calibration that is not cached. The schema is documented in docs/scen
 """
 from __future__ import annotations
 
+import json
 import math
 import re
 import tomllib
@@ -119,7 +120,9 @@ def find_line(text: str, keypath: str) -> int | None:
 
 def _show(value) -> str:
     if isinstance(value, str):
-        return f'"{value}"'
+        # TOML's own quoting (json's escapes match it): a newline or control character in a
+        # value must not break the one-line error
+        return json.dumps(value, ensure_ascii=False)
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):

@@ -671,10 +671,25 @@ RUNNERS = {"potentials": _run_potentials, "calibration": _run_calibration,
 
 
 # --- execution ------------------------------------------------------------------------
+def validate_inputs(plan) -> None:
+    """Refuse (ValueError) a plan whose input files are damaged — read and checked now, in a
+    dry run too, not when the stage comes (a missing file is reported by the plan)."""
+    from pipeline.potentials_file import read_potentials
+    for s in plan.stages:
+        if s.kind == "potentials" and s.params["sha256"] != "missing":
+            m = plan.scene.model
+            try:
+                read_potentials(m.coefficients_file)
+            except (ValueError, FileNotFoundError) as exc:
+                key = "the shipped calibration" if m.coefficients == "shipped" else "model.coefficients_file"
+                raise ValueError(f"{plan.scene.path}: {key}: {str(exc).splitlines()[0]}") from None
+
+
 def preflight(plan) -> None:
     """Refuse (ValueError) a plan that cannot finish, before any stage runs."""
     from pipeline.outputs import check_output_dir
     check_output_dir(plan.scene.output_folder, f"{plan.scene.path}: output.folder")
+    validate_inputs(plan)
     for s in plan.stages:
         if s.kind == "potentials" and s.params["sha256"] == "missing":
             m = plan.scene.model
@@ -778,5 +793,5 @@ def _execute(plan, cache, ctx) -> dict:
             "summary": key_numbers(ctx), "seconds": round(time.perf_counter() - t_start, 3)}
 
 
-__all__ = ["execute", "preflight", "CODE_MODULES", "code_modules", "point_params",
+__all__ = ["execute", "preflight", "validate_inputs", "CODE_MODULES", "code_modules", "point_params",
            "grid_points", "ModelFactory", "compare_fallback", "Context"]

@@ -33,7 +33,7 @@ def run_scene(path, *, dry_run=False, force=(), resolution=None, progress=True,
     """Load, plan and (unless dry_run) execute one scene; returns the result dict."""
     from pipeline.cache import Cache
     from pipeline.scenes import find_scene, load_scene, make_plan
-    from pipeline.stages import execute, preflight
+    from pipeline.stages import execute, preflight, validate_inputs
 
     scene = load_scene(find_scene(str(path)), resolution=resolution)
     cache = cache or Cache()
@@ -42,6 +42,7 @@ def run_scene(path, *, dry_run=False, force=(), resolution=None, progress=True,
     out["path"] = _display_path(scene.path)
     out["cache"] = str(cache.root)
     if dry_run:
+        validate_inputs(plan)  # a damaged input file is refused in a dry run as in a run
         out["dry_run"] = True
         return out
     preflight(plan)  # what the plan needs from outside, before any work or output

@@ -1,0 +1,118 @@
+"""Every byte that steers a result is checked (issue 11 item 3): altered attributes of a
+potentials file are refused; seeded bit flips and truncations of the shipped potentials
+file and of bundled scene files end in a clean refusal (one-line error) or in a file that
+reads back identical — never a traceback and never different numbers.
+
+The default run tries a few hundred mutations (seconds); more with
+``RBCSHEAR_FUZZ_CASES=5000 python -m pytest tests/unit/test_fuzz_files.py``."""
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from pipeline.potentials_file import PotentialsFileError, read_potentials
+from pipeline.scenes import SceneError, bundled_scenes, load_scene
+
+SHIPPED = Path(__file__).resolve().parents[2] / "data" / "calibration_N578.h5"
+CASES = int(os.environ.get("RBCSHEAR_FUZZ_CASES", "300"))
+
+
+def _same(a, b):
+    for name, f in a.fits.items():
+        g = b.fits[name]
+        if f.powers != g.powers or f.x_range != g.x_range or not np.array_equal(f.coefficients, g.coefficients):
+            return False
+    return a.alpha13_max == b.alpha13_max and a.parameters == b.parameters
+
+
+@pytest.mark.parametrize("edit, why", [
+    (lambda fh: fh.attrs.__setitem__("alpha13_max", 0.9), "checksum"),
+    (lambda fh: fh.attrs.__setitem__("alpha13_max", 1.5), "alpha13_max"),
+    (lambda fh: fh["fits/F2"].attrs.__setitem__("alpha13_range", np.array([0.3, -0.1])), "alpha13 range"),
+    (lambda fh: fh["fits/F1"].attrs.__setitem__("alpha13_range", np.array([np.nan, 0.2])), "alpha13 range"),
+    (lambda fh: fh["fits/F1"].attrs.__setitem__("n_points", -3), "impossible"),
+    (lambda fh: fh["fits/F2"].attrs.__setitem__("alpha13_range", np.array([-0.2, 0.25])), "checksum"),
+    (lambda fh: fh["parameters"].attrs.__setitem__("n_vertices", "1200"), "checksum"),
+    (lambda fh: fh.__delitem__("parameters"), "checksum"),
+])
+def test_an_altered_attribute_is_refused(tmp_path, edit, why):
+    """The reproducers: alpha13_max changed, a fit range NaN or reversed, n_points
+    negative, /parameters deleted — each was accepted and changed the dynamics."""
+    path = tmp_path / "cal.h5"
+    shutil.copyfile(SHIPPED, path)
+    with h5py.File(path, "r+") as fh:
+        edit(fh)
+    with pytest.raises(PotentialsFileError, match=why):
+        read_potentials(path)
+
+
+def test_random_bit_flips_and_truncations_of_the_potentials_file(tmp_path):
+    data = SHIPPED.read_bytes()
+    good = read_potentials(SHIPPED)
+    rng = np.random.default_rng(20261216)
+    outcomes = {"refused": 0, "identical": 0}
+    for case in range(CASES):
+        raw = bytearray(data)
+        if case % 10 == 9:
+            raw = raw[: int(rng.integers(0, len(raw)))]
+        else:
+            for _ in range(int(rng.integers(1, 4))):
+                i = int(rng.integers(0, len(raw)))
+                raw[i] ^= 1 << int(rng.integers(0, 8))
+        path = tmp_path / f"c{case % 7}.h5"
+        path.write_bytes(bytes(raw))
+        try:
+            back = read_potentials(path)
+        except PotentialsFileError as exc:
+            assert str(exc) and "\n" not in str(exc)
+            outcomes["refused"] += 1
+            continue
+        # a flip that the reader cannot see (unused padding, a free-space byte) must leave
+        # every number the dynamics reads as it was
+        assert _same(back, good), f"case {case}: a mutated file read back different numbers"
+        outcomes["identical"] += 1
+    assert outcomes["refused"] > 0.5 * CASES, outcomes
+
+
+def test_random_mutations_of_scene_files_are_refused_in_one_line(tmp_path):
+    rng = np.random.default_rng(7)
+    scenes = bundled_scenes()
+    for case in range(CASES):
+        src = scenes[case % len(scenes)]
+        raw = bytearray(src.read_bytes())
+        op = case % 3
+        i = int(rng.integers(0, len(raw)))
+        if op == 0:
+            raw[i] ^= 1 << int(rng.integers(0, 8))
+        elif op == 1:
+            raw = raw[:i]
+        else:
+            raw[i:i] = bytes(rng.choice(list(b'=[]"{}#.\\n0xe'), size=int(rng.integers(1, 4))).tolist())
+        path = tmp_path / src.name
+        path.write_bytes(bytes(raw))
+        try:
+            load_scene(path)
+        except SceneError as exc:
+            assert str(exc) and "\n" not in str(exc).strip(), str(exc)
+
+
+def test_a_dry_run_refuses_a_damaged_potentials_file(tmp_path, capsys, monkeypatch):
+    """--dry-run used to pass a damaged file (only its SHA-256 entered the plan)."""
+    from pipeline.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / "cal.h5"
+    shutil.copyfile(SHIPPED, path)
+    with h5py.File(path, "r+") as fh:
+        fh.attrs["alpha13_max"] = 0.9
+    (tmp_path / "s.toml").write_text('compute = "comparison"\n[model]\nkind = "deformable"\neta_in = 0.5\n'
+                                     'coefficients = "file"\ncoefficients_file = "cal.h5"\n')
+    code = main(["run", str(tmp_path / "s.toml"), "--dry-run"])
+    err = capsys.readouterr().err
+    assert code == 2 and "model.coefficients_file" in err and "checksum" in err
+    assert len(err.strip().splitlines()) == 1
