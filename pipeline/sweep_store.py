@@ -7,6 +7,8 @@ holds, flat over the grid (C order):
 
     attrs      schema "rbcshear.sweep", schema_version, key, shape (JSON), created_utc
     done       uint8 (n,): 1 where the point is finished and stored
+    point_crc  uint32 (n,): CRC-32 of each stored point's values, checked on resume (a point
+               whose values were altered or damaged is recomputed, never resumed)
     coords/<axis>   the grid values of each axis
     <field>    every array of :class:`reduced_model.sweeps.SweepResult` (regime, ratio_p,
                ratio_q, f_theta, ..., y_final (n, 3), status, shear_rate) and
@@ -36,7 +38,7 @@ import numpy as np
 from pipeline.outputs import atomic_path
 
 SCHEMA = "rbcshear.sweep"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2   # 2: per-point CRC-32 of the stored values (point_crc)
 
 
 def _empty(n: int):
@@ -47,6 +49,15 @@ def _empty(n: int):
 def _fields(result) -> list[tuple[str, np.ndarray]]:
     """(name, array) of every array of a SweepResult ('swinging/<key>' for swinging)."""
     return list(result.arrays())  # the SweepResult's own list of its arrays
+
+
+def point_crcs(columns: list) -> np.ndarray:
+    """CRC-32 of each point's stored values: ``columns`` a list of arrays with the points
+    along axis 0 (the fields in file order); returns uint32 (k,)."""
+    import zlib
+
+    rows = np.hstack([np.ascontiguousarray(c).reshape(len(c), -1).view(np.uint8) for c in columns])
+    return np.array([zlib.crc32(r.tobytes()) for r in rows], dtype=np.uint32)
 
 
 class SweepFileBusy(RuntimeError):
@@ -82,7 +93,9 @@ class SweepStore:
                     else:
                         fh["done"][()]  # readable
                 if why is None:
-                    self.state = "resumed"
+                    bad = self._verify()
+                    self.state = "resumed" + (f" ({bad} stored points failed their checksum: recomputed)"
+                                              if bad else "")
                     return self.state
             except (OSError, KeyError, ValueError) as exc:
                 if isinstance(exc, BlockingIOError) or "unable to lock" in str(exc).lower():
@@ -104,11 +117,29 @@ class SweepStore:
                 fh.attrs["shape"] = json.dumps(list(self.shape))
                 fh.attrs["created_utc"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
                 fh.create_dataset("done", data=np.zeros(self.n, dtype=np.uint8))
+                fh.create_dataset("point_crc", data=np.zeros(self.n, dtype=np.uint32))
                 cg = fh.create_group("coords")
                 for k, v in self.coords.items():
                     cg.create_dataset(k, data=v)
                 for name, arr in _fields(_empty(self.n)):
                     fh.create_dataset(name, data=arr)
+
+    def _verify(self) -> int:
+        """Check every done point's values against its stored CRC-32; a point that fails
+        (a value altered or damaged since it was written) is marked not done, so the run
+        recomputes it. Returns how many failed."""
+        import h5py
+        with h5py.File(self.path, "r+") as fh:
+            done = np.flatnonzero(fh["done"][()])
+            if not done.size:
+                return 0
+            names = [n for n, _ in _fields(_empty(1))]
+            crc = point_crcs([fh[n][()][done] for n in names])
+            bad = done[crc != fh["point_crc"][()][done]]
+            if bad.size:
+                fh["done"][bad] = 0
+                fh.flush()
+            return int(bad.size)
 
     # -- reading
     def done_mask(self) -> np.ndarray:
@@ -145,9 +176,12 @@ class SweepStore:
         order = np.argsort(idx, kind="stable")
         sidx = idx[order]
         with h5py.File(self.path, "r+") as fh:
+            cols = []
             for name, arr in _fields(part):
                 src = arr.reshape(idx.size, 3) if name == "y_final" else arr.reshape(idx.size)
                 fh[name][sidx] = src[order]
+                cols.append(np.asarray(src[order], dtype=fh[name].dtype))   # as the file holds it
+            fh["point_crc"][sidx] = point_crcs(cols)
             fh.flush()
             fh["done"][sidx] = 1
             fh.flush()

@@ -116,3 +116,28 @@ def test_a_dry_run_refuses_a_damaged_potentials_file(tmp_path, capsys, monkeypat
     err = capsys.readouterr().err
     assert code == 2 and "model.coefficients_file" in err and "checksum" in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_altered_values_in_a_partial_sweep_file_are_recomputed_not_resumed(tmp_path):
+    """Values of a partial sweep file could be altered and were resumed into a
+    checksum-valid result; each point now carries a CRC-32 of its values."""
+    from reduced_model.models import FixedShapeModel
+    from reduced_model.simulate import Accuracy
+    from pipeline.sweep_store import SweepStore, run_sweep
+
+    U = np.linspace(0.70, 0.85, 6)
+    models = [FixedShapeModel((1.0, 0.25, 1.0), float(u)) for u in U]
+    acc = Accuracy(t_transient=100.0, t_measure=600.0, stop_sections=12)
+    ref = SweepStore(tmp_path / "ref.h5", "k", (6,), {"U_e": U})
+    clean, _ = run_sweep(ref, models, acc, workers=1)
+    path = tmp_path / "s.h5"
+    store = SweepStore(path, "k", (6,), {"U_e": U})
+    run_sweep(store, models, acc, workers=1)
+    with h5py.File(path, "r+") as fh:
+        fh["f_theta"][2] = 0.5                 # a tampered or damaged stored value
+        fh["done"][4] = 0                      # and a point not finished
+    again = SweepStore(path, "k", (6,), {"U_e": U})
+    assert again.open().startswith("resumed (1 stored points failed their checksum")
+    result, info = run_sweep(again, models, acc, workers=1)
+    assert info["computed"] == 2               # the altered point and the unfinished one
+    np.testing.assert_array_equal(result.f_theta, clean.f_theta)
