@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline import units as U
+from pipeline.budget import MAX_POINTS, MAX_TRAJECTORY_TIME
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 #: bundled scenes (the paper's figures, the calibration, the comparison)
@@ -486,7 +487,7 @@ def load_scene(path, resolution: str | None = None) -> Scene:
     sweep_t = c.table(raw, "sweep") or {}
     c.keys(sweep_t, "sweep", ("x", "y", "continuation", "resolution", "chunk_size", "workers",
                               "early_stop", "adaptive", "coarse_points", "scheduler",
-                              "batch_size"))
+                              "batch_size", "max_points"))
     res = resolution or c.string(sweep_t, "resolution", "sweep", "default", choices=RESOLUTIONS)
     if res not in RESOLUTIONS:
         raise SceneError(f"--resolution must be one of {', '.join(RESOLUTIONS)}; got {res!r}")
@@ -505,6 +506,13 @@ def load_scene(path, resolution: str | None = None) -> Scene:
     axes = [a for a in (_axis(c, sweep_t, "x", res), _axis(c, sweep_t, "y", res)) if a is not None]
     if "y" in sweep_t and "x" not in sweep_t:
         c.fail("sweep.y", "needs sweep.x")
+    # bounded work: the grid's points against a limit, before any work (pipeline.budget)
+    max_points = c.integer(sweep_t, "max_points", "sweep", MAX_POINTS, ge=1)
+    n_points = math.prod(len(a.values) for a in axes) if axes else 0
+    if n_points > max_points:
+        c.fail("sweep.max_points" if "max_points" in sweep_t else "sweep",
+               f"the grid has {n_points:.3g} points, above the limit of {max_points:.3g}; "
+               f"raise it with sweep.max_points if that is meant")
 
     # -- model (and physical inputs)
     model = _resolve_model(c, raw, compute, axes)
@@ -852,14 +860,21 @@ def _task(c: _Checker, raw, compute, model: ModelSpec, axes, continuation, accur
             c.fail("sweep.continuation", "the KS closed form has no state to continue (no "
                                          "barrier); continuation needs a barrier")
     if compute == "trajectory":
-        c.keys(t, p, ("t_end", "samples", "vary", "values", "export"))
+        c.keys(t, p, ("t_end", "samples", "vary", "values", "export", "max_time"))
         vary = c.string(t, "vary", p, None, choices=tuple(SWEEP_PARAMETERS[model.kind]))
         values = c.numbers(t, "values", p, None)
         if (vary is None) != (values is None):
             c.fail(f"{p}.values" if vary else f"{p}.vary", "vary and values go together")
         if vary is not None:
             _check_range(c, f"{p}.values", vary, values)
-        return {"t_end": c.number(t, "t_end", p, 200.0, gt=0.0),
+        t_end = c.number(t, "t_end", p, 200.0, gt=0.0)
+        max_time = c.number(t, "max_time", p, MAX_TRAJECTORY_TIME, gt=0.0)
+        total = t_end * (len(values) if values else 1)
+        if total > max_time:
+            c.fail(f"{p}.t_end", f"{len(values) if values else 1} run(s) to t̃ = {t_end:g} integrate "
+                                 f"{total:.3g} units of γ̇t, above the limit of {max_time:.3g}; raise it with "
+                                 f"trajectory.max_time if that is meant")
+        return {"t_end": t_end,
                 "samples": c.integer(t, "samples", p, 4001, ge=2, le=10_000_000),
                 "vary": vary, "values": values,
                 "vary_units": SWEEP_PARAMETERS[model.kind][vary][0] if vary else None,

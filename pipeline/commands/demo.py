@@ -16,6 +16,10 @@ AXES = (1.0, 0.25, 1.0)
 SCENE = "demo: fixed-shape staircase and deformable swinging (reduced model)"
 
 
+#: the demo's largest staircase (it also runs points/2 deformable points): a few seconds
+MAX_DEMO_POINTS = 2000
+
+
 def _progress(iterable, desc):
     from tqdm import tqdm
     return tqdm(iterable, desc=desc, disable=not sys.stderr.isatty(), file=sys.stderr, leave=False)
@@ -33,6 +37,9 @@ def demo_handler(args) -> dict:
 
     if args.points < 4:
         raise ValueError(f"--points must be >= 4; got {args.points}")
+    if args.points > MAX_DEMO_POINTS:
+        raise ValueError(f"--points {args.points}: the demo is a quick tour, at most {MAX_DEMO_POINTS} points "
+                         f"(use rbcshear sweep or a scene for more)")
     out = Path(args.out)
     t0 = time.perf_counter()
     sf = ellipsoid_factors(*AXES)

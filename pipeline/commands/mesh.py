@@ -76,6 +76,8 @@ def register(subparsers) -> None:
     s.add_argument("--max-substep", type=float, default=None, metavar="STEP",
                    help="largest load step between warm-started equilibria (pN, or um for "
                         "--separations; default 25 pN / 0.5 um)")
+    s.add_argument("--max-steps", type=int, default=20_000, metavar="N",
+                   help="refuse a protocol of more load steps than this before it starts (default 20000)")
     s.add_argument("--free-axis", action="store_true",
                    help="do not hold the patch centroids on the x1 axis (force control in tension only)")
     s.add_argument("--out", metavar="DIR", default=None,
@@ -242,6 +244,14 @@ def run_stretch(args) -> dict:
     if args.free_axis and mode == "force" and min(values) < 0:
         raise ValueError("--free-axis: compressive forces need the patch centroids held on the axis "
                          "(drop --free-axis)")
+    # the load steps the protocol will take (sub-steps of at most --max-substep from 0 pN, or
+    # from the first separation), before any work
+    from pipeline.budget import refuse_above
+    step = args.max_substep if args.max_substep is not None else (25.0 if mode == "force" else 0.5)
+    path = ([0.0] if mode == "force" else [values[0]]) + list(values)
+    steps = len(values) + sum(math.ceil(abs(b - a) / step) for a, b in zip(path[:-1], path[1:]))
+    refuse_above(f"--{'forces' if mode == 'force' else 'separations'}", steps, args.max_steps,
+                 "load steps (equilibria)", "--max-steps N")
     if args.out:
         if os.path.exists(args.out) and not os.path.isdir(args.out):
             raise ValueError(f"--out {args.out!r}: exists and is not a directory")
@@ -261,6 +271,7 @@ def run_stretch(args) -> dict:
 
     common = dict(contact_diameter_um=args.contact_diameter, patch_fraction=args.patch_fraction,
                   hold_on_axis=not args.free_axis, force_tol_pN=args.force_tol, progress=progress)
+
     try:
         if mode == "force":
             if args.max_substep is not None:

@@ -178,6 +178,9 @@ def print_transitions(result: dict) -> None:
 
 
 # --- sweep --------------------------------------------------------------------------------
+MAX_POINTS_DEFAULT = 1_000_000   # pipeline.budget.MAX_POINTS (not imported: fast --help)
+
+
 def sweep_handler(args) -> dict:
     import numpy as np
 
@@ -215,6 +218,8 @@ def sweep_handler(args) -> dict:
         raise ValueError(f"--{name.replace('_', '-')} N (number of points) must be a positive "
                          f"integer; got {n:g}")
     n = int(n)
+    from pipeline.budget import refuse_above
+    refuse_above(f"--{name.replace('_', '-')} with {n} points", n, args.max_points, "points", "--max-points N")
     if args.log:
         if not lo > 0:
             raise ValueError(f"--log needs LO > 0; got {lo:g}")
@@ -311,5 +316,7 @@ def register(sub) -> None:
     p.add_argument("--no-early-stop", action="store_true",
                    help="run every point its full length (default: a point stops once its "
                         "return map repeats to the preset's settle_tol)")
+    p.add_argument("--max-points", dest="max_points", type=_positive_int, default=MAX_POINTS_DEFAULT,
+                   help=f"refuse a sweep of more points than this before it starts (default {MAX_POINTS_DEFAULT})")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=sweep_handler, printer=print_sweep)

@@ -111,3 +111,32 @@ def test_stretches_that_mean_nothing_are_refused_with_the_reason(argv, flag, wor
     assert code == 2 and out == ""
     assert err.strip().startswith(f"rbcshear stretch: error: {flag}") and words in err
     assert len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["stretch", "--forces", "1e9"], "--max-steps"),
+    (["sweep", "--model", "fixed", "--axes", "1", "0.25", "1", "--U-e", "0.7", "0.8", "100000000"], "--max-points"),
+    (["demo", "--points", "100000000"], "at most 2000 points"),
+    (["lock-window", "--potential", "F0", "--axes", "1", "0.25", "1", "--eta-eff", "1", "--ratio", "1:1",
+      "--bracket", "0.7", "1e6"], "U_e"),
+])
+def test_unbounded_work_is_refused_before_it_starts(argv, flag, capsys):
+    """Issue 11 item 4: 40 M load steps, 10⁸ sweep or demo points, a bracket to U_e = 10⁶
+    used to run for minutes or fill memory; now refused at once with the estimate and the
+    flag that raises the limit."""
+    t0 = time.perf_counter()
+    code, out, err = _run(argv, capsys)
+    assert code == 2 and out == "" and flag in err and len(err.strip().splitlines()) == 1
+    assert time.perf_counter() - t0 < 10
+
+
+@pytest.mark.parametrize("text, key", [
+    ('compute = "phase_diagram"\n[model]\nkind = "fixed"\n[sweep.x]\nparameter = "U_e"\nstart = 0.6\nstop = 1.0\n'
+     'points = 1000000\n[sweep.y]\nparameter = "eta_eff"\nstart = 0.5\nstop = 4.0\npoints = 1000000\n', "sweep.max_points"),
+    ('compute = "trajectory"\n[model]\nkind = "fixed"\naxes = [1.0, 0.25, 1.0]\nU_e = 0.78\n[trajectory]\n'
+     't_end = 1e9\n', "trajectory.max_time"),
+])
+def test_a_scene_beyond_the_work_limits_is_refused_in_its_dry_run(tmp_path, capsys, text, key):
+    (tmp_path / "s.toml").write_text(text)
+    code, out, err = _run(["run", str(tmp_path / "s.toml"), "--dry-run"], capsys)
+    assert code == 2 and key in err and "above the limit" in err
