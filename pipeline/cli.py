@@ -84,6 +84,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    import os
+    import warnings
+
+    if not sys.warnoptions and not os.environ.get("RBCSHEAR_WARNINGS"):
+        # numerical RuntimeWarnings (0/0 in a not-computed point, overflow in a probe) are
+        # reported in the results as NaN and statuses; on stderr they only obscure the one
+        # line that matters. RBCSHEAR_WARNINGS=1 (or python -W) shows them.
+        warnings.filterwarnings("ignore", category=RuntimeWarning)
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -445,6 +445,12 @@ def _run_sweep(ctx: Context, stage):
         # resumable file keeps what is done, and the next run finishes it
         raise RuntimeError(f"sweep {stage.name}: {missing} of {store.n} points were not computed; the finished "
                            f"points are kept in {path} and the next run resumes from them")
+    if store.n and np.all(np.asarray(result.regime).ravel() < 0):
+        # a scene whose every point failed has answered nothing: say so, do not cache it
+        from reduced_model import integrators as _int
+        first = int(np.asarray(result.status).ravel()[0])
+        raise RuntimeError(f"sweep {stage.name}: every one of its {store.n} points failed or is undetermined "
+                           f"(the first: {_int.STATUS_MESSAGES.get(first, first)}); nothing to report")
     result.seconds = time.perf_counter() - t0
     tree = sweep_tree(result, axes, pparams)
     tree["resume"] = to_tree(info)

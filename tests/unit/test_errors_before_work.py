@@ -140,3 +140,38 @@ def test_a_scene_beyond_the_work_limits_is_refused_in_its_dry_run(tmp_path, caps
     (tmp_path / "s.toml").write_text(text)
     code, out, err = _run(["run", str(tmp_path / "s.toml"), "--dry-run"], capsys)
     assert code == 2 and key in err and "above the limit" in err
+
+
+def test_a_scene_whose_every_point_fails_exits_1_and_caches_nothing(tmp_path, capsys, monkeypatch):
+    """Issue 11 item 5: a scene whose every point failed used to exit 0 with an empty
+    result, cached as final."""
+    monkeypatch.setenv("RBCSHEAR_CACHE", str(tmp_path / "cache"))
+    (tmp_path / "s.toml").write_text('compute = "staircase"\n[model]\nkind = "fixed"\naxes = [1.0, 0.25, 1.0]\n'
+                                     '[sweep.x]\nparameter = "U_e"\nstart = 9000\nstop = 10000\npoints = 3\n'
+                                     '[accuracy]\nrtol = 1e-13\nmax_steps = 2000\n[output]\nfolder = "out"\n')
+    monkeypatch.chdir(tmp_path)
+    code, out, err = _run(["run", str(tmp_path / "s.toml"), "--no-progress"], capsys)
+    assert code == 1 and "every one of its 3 points failed" in err
+    from pipeline.cache import Cache
+    assert not [e for e in Cache(tmp_path / "cache").entries() if e["stage"] == "sweep"]
+
+
+def test_runtime_warnings_stay_off_stderr_unless_asked(tmp_path):
+    """Numerical RuntimeWarnings used to leak beside the output; a real process (pytest
+    would capture them itself) shows them only with RBCSHEAR_WARNINGS=1."""
+    code = ("import sys, warnings\n"
+            "from pipeline import cli\n"
+            "parser = cli.build_parser()\n"
+            "sub = next(a for a in parser._actions if a.__class__.__name__ == '_SubParsersAction')\n"
+            "def noisy(args):\n"
+            "    warnings.warn('invalid value encountered in divide', RuntimeWarning)\n"
+            "    return []\n"
+            "sub.choices['scenes'].set_defaults(handler=noisy)\n"
+            "cli.build_parser = lambda: parser\n"
+            "sys.exit(cli.main(['scenes']))\n")
+    env = {k: v for k, v in os.environ.items() if k != "RBCSHEAR_WARNINGS"}
+    quiet = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert quiet.returncode == 0 and "RuntimeWarning" not in quiet.stderr
+    loud = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=dict(env, RBCSHEAR_WARNINGS="1"))
+    assert loud.returncode == 0 and "RuntimeWarning" in loud.stderr
