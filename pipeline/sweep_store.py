@@ -60,6 +60,29 @@ def point_crcs(columns: list) -> np.ndarray:
     return np.array([zlib.crc32(r.tobytes()) for r in rows], dtype=np.uint32)
 
 
+_PROBE = ("import sys, h5py\n"
+          "with h5py.File(sys.argv[1], 'r') as fh:\n"
+          "    fh.visititems(lambda name, obj: obj[()] if isinstance(obj, h5py.Dataset) else None)\n"
+          "    [fh.attrs[k] for k in fh.attrs]\n")
+
+
+def _readable_in_a_child(path) -> bool:
+    """Whether a child process reads the whole file without *crashing*. A damaged HDF5
+    file can crash the library itself (a segmentation fault, found by the fuzzing test),
+    which no exception handler catches; resuming from such a file must not take the run
+    down. A Python-level error (exit status 1: unreadable, locked by another process)
+    counts as no crash: :meth:`SweepStore.open` handles those itself."""
+    import subprocess
+    import sys
+
+    try:
+        res = subprocess.run([sys.executable, "-c", _PROBE, str(path)], capture_output=True, text=True,
+                             timeout=120)
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return res.returncode >= 0          # < 0: killed by a signal (the library crashed)
+
+
 class SweepFileBusy(RuntimeError):
     """The sweep file is held by another process (it is never restarted then)."""
 
@@ -77,10 +100,17 @@ class SweepStore:
 
     # -- creation / opening
     def open(self) -> str:
-        """Open the file for this key, or create it; returns "new", "resumed" or
-        "restarted (<why>)" (a file of another sweep or an unreadable one)."""
-        why = None
-        if self.path.exists():
+        """Open the file for this key, or create it; returns "new", "resumed" (with how many
+        stored points failed their checksum) or "restarted (<why>)" (a file of another
+        sweep, of another version, or damaged).
+
+        A resumed file is not written into: its points whose CRC-32 holds are copied into a
+        fresh file (atomic rename over the old one), so a damaged file can cost the points
+        it lost, never a crash of the HDF5 library in a write or a resumed wrong value."""
+        why, kept = None, None
+        if self.path.exists() and not _readable_in_a_child(self.path):
+            why = "damaged: reading it crashes the HDF5 library"
+        elif self.path.exists():
             try:
                 import h5py
                 with h5py.File(self.path, "r") as fh:
@@ -91,20 +121,33 @@ class SweepStore:
                     elif tuple(json.loads(fh.attrs["shape"])) != self.shape:
                         why = "its grid shape differs"
                     else:
-                        fh["done"][()]  # readable
-                if why is None:
-                    bad = self._verify()
-                    self.state = "resumed" + (f" ({bad} stored points failed their checksum: recomputed)"
-                                              if bad else "")
-                    return self.state
-            except (OSError, KeyError, ValueError) as exc:
+                        names = [n for n, _ in _fields(_empty(1))]
+                        kept = ({n: fh[n][()] for n in names}, fh["done"][()].astype(bool), fh["point_crc"][()])
+                        if any(len(v) != self.n for v in kept[0].values()) or len(kept[1]) != self.n:
+                            why, kept = "its arrays have the wrong length", None
+            except (OSError, KeyError, ValueError, TypeError, RuntimeError) as exc:
                 if isinstance(exc, BlockingIOError) or "unable to lock" in str(exc).lower():
                     # another process has it open: never write an empty file over its work
                     raise SweepFileBusy(f"{self.path}: the sweep file is open in another process "
                                         f"(another run computes this sweep); not restarted") from None
-                why = f"unreadable ({type(exc).__name__})"
+                why, kept = f"unreadable ({type(exc).__name__})", None
         self._create()
-        self.state = "new" if why is None else f"restarted ({why})"
+        if kept is None:
+            self.state = "new" if why is None else f"restarted ({why})"
+            return self.state
+        values, done, crc = kept
+        idx = np.flatnonzero(done)
+        good = idx[point_crcs([values[n][idx] for n in values]) == crc[idx]] if idx.size else idx
+        if good.size:
+            import h5py
+            with h5py.File(self.path, "r+") as fh:
+                for n, arr in values.items():
+                    fh[n][good] = arr[good]
+                fh["point_crc"][good] = crc[good]
+                fh.flush()
+                fh["done"][good] = 1
+        bad = int(idx.size - good.size)
+        self.state = "resumed" + (f" ({bad} stored points failed their checksum: recomputed)" if bad else "")
         return self.state
 
     def _create(self) -> None:
@@ -123,23 +166,6 @@ class SweepStore:
                     cg.create_dataset(k, data=v)
                 for name, arr in _fields(_empty(self.n)):
                     fh.create_dataset(name, data=arr)
-
-    def _verify(self) -> int:
-        """Check every done point's values against its stored CRC-32; a point that fails
-        (a value altered or damaged since it was written) is marked not done, so the run
-        recomputes it. Returns how many failed."""
-        import h5py
-        with h5py.File(self.path, "r+") as fh:
-            done = np.flatnonzero(fh["done"][()])
-            if not done.size:
-                return 0
-            names = [n for n, _ in _fields(_empty(1))]
-            crc = point_crcs([fh[n][()][done] for n in names])
-            bad = done[crc != fh["point_crc"][()][done]]
-            if bad.size:
-                fh["done"][bad] = 0
-                fh.flush()
-            return int(bad.size)
 
     # -- reading
     def done_mask(self) -> np.ndarray:

@@ -95,6 +95,10 @@ def _finite(name, value, minimum=None, strict=False, unit=""):
         raise ValueError(f"{name} {value!r}: must be a finite number{bound}{(' ' + unit) if unit else ''}")
 
 
+#: the largest stretching force accepted (pN)
+MAX_FORCE_PN = 500.0
+
+
 def _parse_list(name, text, unit):
     items = [t.strip() for t in str(text).split(",")]
     if not items or any(t == "" for t in items):
@@ -227,6 +231,10 @@ def run_stretch(args) -> dict:
     if args.forces is not None:
         values = _parse_list("--forces", args.forces, "pN")
         mode = "force"
+        big = max(abs(v) for v in values)
+        if big > MAX_FORCE_PN:
+            raise ValueError(f"--forces {args.forces!r}: |f| = {big:g} pN; at most {MAX_FORCE_PN:g} pN (the network "
+                             f"is validated against Mills to 200 pN, and beyond ~500 pN its triangles collapse)")
     else:
         values = _parse_list("--separations", args.separations, "um")
         mode = "displacement"

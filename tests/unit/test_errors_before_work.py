@@ -114,7 +114,8 @@ def test_stretches_that_mean_nothing_are_refused_with_the_reason(argv, flag, wor
 
 
 @pytest.mark.parametrize("argv, flag", [
-    (["stretch", "--forces", "1e9"], "--max-steps"),
+    (["stretch", "--forces", "1e9"], "at most 500 pN"),
+    (["stretch", "--forces", "0,100,200,300,400,499", "--max-substep", "0.01"], "--max-steps"),
     (["sweep", "--model", "fixed", "--axes", "1", "0.25", "1", "--U-e", "0.7", "0.8", "100000000"], "--max-points"),
     (["demo", "--points", "100000000"], "at most 2000 points"),
     (["lock-window", "--potential", "F0", "--axes", "1", "0.25", "1", "--eta-eff", "1", "--ratio", "1:1",

@@ -141,3 +141,40 @@ def test_altered_values_in_a_partial_sweep_file_are_recomputed_not_resumed(tmp_p
     result, info = run_sweep(again, models, acc, workers=1)
     assert info["computed"] == 2               # the altered point and the unfinished one
     np.testing.assert_array_equal(result.f_theta, clean.f_theta)
+
+
+def test_random_damage_to_a_partial_sweep_file_never_changes_the_result(tmp_path):
+    """Bit flips and truncations of a finished sweep file: the next run either restarts it
+    (unreadable, said so), or resumes and recomputes every point whose checksum fails —
+    and ends with the numbers of an undamaged run, or refuses cleanly."""
+    from reduced_model.models import FixedShapeModel
+    from reduced_model.simulate import Accuracy
+    from pipeline.sweep_store import SweepStore, run_sweep
+
+    U = np.linspace(0.70, 0.85, 4)
+    models = [FixedShapeModel((1.0, 0.25, 1.0), float(u)) for u in U]
+    acc = Accuracy(t_transient=100.0, t_measure=400.0, stop_sections=8)
+    ref = tmp_path / "ref.h5"
+    clean, _ = run_sweep(SweepStore(ref, "k", (4,), {"U_e": U}), models, acc, workers=1)
+    data = ref.read_bytes()
+    rng = np.random.default_rng(11)
+    for case in range(max(10, CASES // 10)):
+        raw = bytearray(data)
+        if case % 5 == 4:
+            raw = raw[: int(rng.integers(0, len(raw)))]
+        else:
+            for _ in range(int(rng.integers(1, 4))):
+                i = int(rng.integers(0, len(raw)))
+                raw[i] ^= 1 << int(rng.integers(0, 8))
+        path = tmp_path / "s.h5"
+        path.write_bytes(bytes(raw))
+        store = SweepStore(path, "k", (4,), {"U_e": U})
+        try:
+            state = store.open()
+            result, _ = run_sweep(store, models, acc, workers=1)
+        except (OSError, RuntimeError, KeyError, ValueError) as exc:   # a clean refusal
+            assert str(exc)
+            continue
+        assert state == "new" or state.startswith(("resumed", "restarted")), state
+        np.testing.assert_array_equal(result.regime, clean.regime)
+        np.testing.assert_array_equal(result.f_theta, clean.f_theta)
