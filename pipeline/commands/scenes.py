@@ -174,13 +174,10 @@ STAGE_NAMES = ("calibration", "comparison", "ks_closed_form", "lock_window", "ou
                "sweep_up", "trajectory", "transitions")
 
 
-def _known_stages() -> tuple:
-    return STAGE_NAMES
-
 
 def cache_clean_handler(args) -> dict:
-    if args.stage is not None and args.stage not in _known_stages():
-        raise ValueError(f"--stage {args.stage!r}: not a stage name; accepted: {', '.join(_known_stages())}")
+    if args.stage is not None and args.stage not in STAGE_NAMES:
+        raise ValueError(f"--stage {args.stage!r}: not a stage name; accepted: {', '.join(STAGE_NAMES)}")
     from pipeline.cache import Cache
     return Cache().clean(stage=args.stage)
 

@@ -176,3 +176,18 @@ def test_runtime_warnings_stay_off_stderr_unless_asked(tmp_path):
     loud = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           env=dict(env, RBCSHEAR_WARNINGS="1"))
     assert loud.returncode == 0 and "RuntimeWarning" in loud.stderr
+
+
+def test_copied_name_lists_agree_with_their_sources():
+    """The command line and the scene reader copy a few name lists (so that --help and
+    reading a scene need no mesh code); the copies must not drift from the sources."""
+    import mesh_sim.presets as MP
+    import pipeline.calibration as CAL
+    import pipeline.commands.calibration as CMD
+    import pipeline.scenes as SC
+    from mesh_sim.quarter_turn import PHI90_BRANCHES
+
+    assert CAL.PHI90_BRANCHES == CMD.PHI90_BRANCHES == SC.PHI90_BRANCHES == PHI90_BRANCHES
+    assert CAL.F2_CONSTRUCTIONS == CMD.F2_CONSTRUCTIONS == SC.F2_CONSTRUCTIONS
+    assert CAL.DEFAULT_OPTIONS["F2_construction"] == CAL.F2_CONSTRUCTIONS[0]
+    assert sorted(SC.MESH_PRESETS) == sorted(MP.PRESET_NAMES) == sorted(CMD.MESH_PRESETS)
