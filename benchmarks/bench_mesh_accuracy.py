@@ -62,7 +62,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 
 from machine import describe  # noqa: E402  (benchmarks/machine.py)
 
-from pipeline.calibration import DEFAULT_OPTIONS  # noqa: E402
+from pipeline.calibration.options import DEFAULT_OPTIONS  # noqa: E402
 
 DEFAULT_PHI0 = tuple(DEFAULT_OPTIONS["phi0_forces_pN"])
 BASE = dict(n_vertices=578, contact_diameter_um=2.0, force_tol_pN=1e-3)
@@ -138,7 +138,7 @@ def measure(setting, log=print):
     Returns a JSON-friendly dict of raw results."""
     from mesh_sim.rest_state import build_rest_state
     from mesh_sim.validation import run_mills_validation
-    from pipeline.calibration import calibrate, summary_of
+    from pipeline.calibration.protocol import calibrate, summary_of
     from reduced_model.models import DeformableModel
     from reduced_model.searches import MapSettings, transitions
 

@@ -205,7 +205,7 @@ def bench_dask(quick):
     except ImportError:
         print("\n(dask.distributed not installed: the Dask comparison is skipped)")
         return
-    from pipeline.executors import DaskExecutor, LocalExecutor
+    from pipeline.sweeps.executors import DaskExecutor, LocalExecutor
     acc = sweep_accuracy_preset("standard", labels_only=True)
     n = 40 if quick else 80
     U = np.linspace(0.6, 1.0, n)

@@ -1,3 +1,4 @@
+"""``python -m pipeline``: the ``rbcshear`` command line."""
 from pipeline.cli import main
 
 raise SystemExit(main())

@@ -37,6 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline import __version__
+
 ENV_VAR = "RBCSHEAR_CACHE"
 DEFAULT_DIR = ".rbcshear-cache"
 RESULT_FILE = "result.h5"
@@ -123,7 +125,7 @@ def code_hash(modules) -> str:
 def stage_key(stage: str, params: dict, inputs: dict, code: str, version: str | None = None) -> str:
     """The cache key of a stage (see the module docstring)."""
     if version is None:
-        from pipeline import __version__ as version
+        version = __version__
     return sha256_bytes(canonical_json({"stage": stage, "params": params, "inputs": inputs,
                                         "version": version, "code": code}).encode())
 
@@ -459,5 +461,6 @@ def human_size(n: int) -> str:
     return f"{n} B"
 
 
-__all__ = ["Cache", "Entry", "KeyLock", "KeyBusy", "describe_holder", "code_hash", "module_source_hash", "stage_key", "canonical_json",
-           "write_tree", "read_tree", "sha256_file", "default_root", "human_size", "ENV_VAR"]
+__all__ = ["Cache", "Entry", "KeyLock", "KeyBusy", "describe_holder", "code_hash",
+           "module_source_hash", "stage_key", "canonical_json", "write_tree", "read_tree",
+           "sha256_file", "default_root", "human_size", "ENV_VAR"]

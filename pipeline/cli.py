@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
-import math
 import sys
+
+from pipeline import __version__
+from pipeline.commands.printing import print_json, print_table
 
 # Subcommand groups, imported when the parser is built; each module keeps its
 # heavy imports (numba kernels, meshes) inside its handlers so that `--help` is fast.
@@ -23,6 +24,8 @@ COMMAND_MODULES = (
     "pipeline.commands.scenes",
     "pipeline.commands.calibration",
     "pipeline.commands.barrier",
+    "pipeline.commands.experiments",
+    "pipeline.commands.inference",
 )
 
 
@@ -33,38 +36,7 @@ class OneLineArgumentParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _json_safe(value):
-    """NaN/inf become null; numpy scalars and arrays become Python values."""
-    if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
-    if hasattr(value, "tolist"):
-        return _json_safe(value.tolist())
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
-def print_json(result: dict) -> None:
-    sys.stdout.write(json.dumps(_json_safe(result), indent=2, ensure_ascii=False) + "\n")
-
-
-def print_table(result: dict, indent: str = "") -> None:
-    """Flat key/value rendering of a result dict for humans."""
-    for key, value in result.items():
-        if isinstance(value, dict):
-            print(f"{indent}{key}:")
-            print_table(value, indent + "  ")
-        elif isinstance(value, float):
-            print(f"{indent}{key:<24s} {value:.10g}")
-        else:
-            print(f"{indent}{key:<24s} {value}")
-
-
 def build_parser() -> argparse.ArgumentParser:
-    from pipeline import __version__
-
     parser = OneLineArgumentParser(
         prog="rbcshear",
         description="Red blood cells in shear flow: reduced model, membrane mesh, calibration.")
@@ -125,3 +97,6 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+__all__ = ["main", "build_parser", "OneLineArgumentParser", "COMMAND_MODULES"]

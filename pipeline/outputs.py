@@ -6,6 +6,8 @@ import os
 import tempfile
 from pathlib import Path
 
+from pipeline import __version__
+
 
 def _pid_alive(pid: int) -> bool:
     try:
@@ -91,7 +93,6 @@ def atomic_path(path):
 
 def figure_metadata(scene: str) -> dict:
     """Metadata stamped into every figure: the scene (or command) and the package version."""
-    from pipeline import __version__
     return {"Title": scene, "Creator": f"rbcshear {__version__}",
             "Subject": f"rbcshear {__version__}; scene: {scene}"}
 
@@ -109,3 +110,7 @@ def save_figure(fig, stem, scene: str, formats=("png", "pdf")) -> list[Path]:
             fig.savefig(tmp, format=fmt, metadata=md, dpi=150, bbox_inches="tight")
         written.append(target)
     return written
+
+
+__all__ = ["remove_stale_temps", "check_output_file", "check_output_dir", "atomic_path",
+           "figure_metadata", "save_figure"]

@@ -8,7 +8,7 @@ For each φ (degrees) the membrane material is turned by φ along the rest surfa
 there (:mod:`mesh_sim.phase_grid`), relaxed at zero force and, with ``--alpha13``, at each
 given α13 (displacement control). The barrier F(φ) − F(0) (μR0²) is fitted by one-parameter
 least squares to E0 sin²φ (F0), E0 sin⁴φ (F4) and E0 sin²ϑ (Fa, r = a1/a2 = L1/L2 of the
-φ = 0 state at the same α13 / at zero force) (:mod:`pipeline.barrier_fits`); only states
+φ = 0 state at the same α13 / at zero force) (:mod:`pipeline.calibration.barrier_fits`); only states
 that pass every check are fitted. F(0) is always computed (added when 0 is not in --phi).
 
 JSON keys (interface): ``phi`` (degrees, as requested), ``energy_muR0sq`` (one per φ, zero
@@ -30,12 +30,17 @@ from pathlib import Path
 
 from pipeline.commands import finite_float, format_value
 
+# The handlers' imports (the mesh, the fits and matplotlib) are lazy, inside them: the command line
+# imports this module to build its parser, and `rbcshear --help` must start fast.
+__all__ = ["DEFAULT_PHI", "MAX_PHI", "FORMS", "register", "parse_phi", "barrier_figure",
+           "run_barrier", "print_barrier"]
+
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 DEFAULT_PHI = "0,22.5,45,67.5,90"
 MAX_PHI = 73
-FORMS = ("F0", "F4", "Fa")     # pipeline.barrier_fits.FORMS (not imported here: fast --help)
+FORMS = ("F0", "F4", "Fa")     # pipeline.calibration.barrier_fits.FORMS (not imported here: fast --help)
 
 
 def register(subparsers) -> None:
@@ -85,7 +90,7 @@ def _fit_block(phis_deg, states, ref, r_Fa):
     checks, against φ. ref: the φ = 0 summary of this block."""
     import numpy as np
 
-    from pipeline.barrier_fits import fit_barrier_shapes
+    from pipeline.calibration.barrier_fits import fit_barrier_shapes
 
     ok = [bool(s["ok"]) for s in states]
     phi = np.radians([p for p, k in zip(phis_deg, ok) if k])
@@ -135,7 +140,7 @@ def barrier_figure(block, out_dir, scene, stem):
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from pipeline.barrier_fits import barrier_shape
+    from pipeline.calibration.barrier_fits import barrier_shape
     from pipeline.outputs import save_figure
 
     fig, ax = plt.subplots(figsize=(5.4, 3.9))
@@ -163,6 +168,8 @@ def barrier_figure(block, out_dir, scene, stem):
 
 
 def run_barrier(args) -> dict:
+    """``rbcshear barrier``: F(φ) of the membrane held at each material phase (at zero
+    force and at the asked α13), the three barrier forms fitted to it, and figures."""
     t_start = time.perf_counter()
     phis = parse_phi(args.phi)
     alphas = _alphas(args)
@@ -172,47 +179,8 @@ def run_barrier(args) -> dict:
     out_dir = Path(args.out)
     if not args.no_figures and out_dir.exists() and not out_dir.is_dir():
         raise ValueError(f"--out {str(out_dir)!r}: exists and is not a directory")
-
-    import numpy as np
-
-    from mesh_sim.phase_grid import free_energy_on_phase_grid
-    from mesh_sim.rest_state import build_rest_state
-
     timings = {}
-    t = time.perf_counter()
-    rest = build_rest_state(n)
-    timings["rest_state"] = time.perf_counter() - t
-    try:
-        from pipeline.calibration import energy_unit_pNum
-        unit = energy_unit_pNum(rest.model.mu, rest.model.area_target)
-    except ImportError:   # pragma: no cover - the same number (μ S / 4π)
-        unit = float(rest.model.mu) * float(rest.model.area_target) / (4.0 * math.pi)
-    with_ref = any(abs(math.sin(math.radians(p))) < 1e-12 and math.cos(math.radians(p)) > 0 for p in phis)
-    grid_deg = list(phis) if with_ref else [0.0] + list(phis)
-    bar = None
-    if sys.stderr.isatty():
-        from tqdm import tqdm
-        bar = tqdm(total=len(grid_deg) * (1 + len(alphas)), desc="barrier", file=sys.stderr, leave=False)
-    t = time.perf_counter()
-    try:
-        res = free_energy_on_phase_grid(rest, np.radians(grid_deg), alpha13=alphas or None, unit_pNum=unit,
-                                        progress=(lambda m: (bar.set_postfix_str(m), bar.update(1))) if bar else None)
-    finally:
-        if bar is not None:
-            bar.close()
-    timings["phase_grid"] = time.perf_counter() - t
-    k_ref = next(i for i, p in enumerate(grid_deg)
-                 if abs(math.sin(math.radians(p))) < 1e-12 and math.cos(math.radians(p)) > 0)
-    keep = list(range(len(grid_deg))) if with_ref else list(range(1, len(grid_deg)))
-    zero_states = [res["zero_force"][i] for i in keep]
-    t = time.perf_counter()
-    zero = _block(phis, zero_states, res["zero_force"][k_ref], "zero force")
-    blocks = []
-    for a in alphas:
-        rows = res["at_alpha13"][a]
-        blocks.append(dict(_block(phis, [rows[i] for i in keep], rows[k_ref], f"alpha13 = {a:g}"),
-                           target_alpha13=a))
-    timings["fits"] = time.perf_counter() - t
+    zero, blocks, res, unit = _barrier_blocks(n, phis, alphas, timings)
     figures = []
     if not args.no_figures:
         t = time.perf_counter()
@@ -255,6 +223,50 @@ def run_barrier(args) -> dict:
     if zero.get("fit_note"):
         result["fit_note"] = zero["fit_note"]
     return result
+
+
+
+
+def _barrier_blocks(n: int, phis: list, alphas: list, timings: dict):
+    """(zero-force block, one block per α13, the phase-grid result, the energy unit in
+    pN·μm): the rest state, F on the φ grid (with φ = 0 as reference) and the fits."""
+    import numpy as np
+
+    from mesh_sim.phase_grid import free_energy_on_phase_grid
+    from pipeline.calibration.options import energy_unit_pNum
+    from mesh_sim.rest_state import build_rest_state
+
+    t = time.perf_counter()
+    rest = build_rest_state(n)
+    timings["rest_state"] = time.perf_counter() - t
+    unit = energy_unit_pNum(rest.model.mu, rest.model.area_target)
+    with_ref = any(abs(math.sin(math.radians(p))) < 1e-12 and math.cos(math.radians(p)) > 0 for p in phis)
+    grid_deg = list(phis) if with_ref else [0.0] + list(phis)
+    bar = None
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+        bar = tqdm(total=len(grid_deg) * (1 + len(alphas)), desc="barrier", file=sys.stderr, leave=False)
+    t = time.perf_counter()
+    try:
+        res = free_energy_on_phase_grid(rest, np.radians(grid_deg), alpha13=alphas or None, unit_pNum=unit,
+                                        progress=(lambda m: (bar.set_postfix_str(m), bar.update(1))) if bar else None)
+    finally:
+        if bar is not None:
+            bar.close()
+    timings["phase_grid"] = time.perf_counter() - t
+    k_ref = next(i for i, p in enumerate(grid_deg)
+                 if abs(math.sin(math.radians(p))) < 1e-12 and math.cos(math.radians(p)) > 0)
+    keep = list(range(len(grid_deg))) if with_ref else list(range(1, len(grid_deg)))
+    zero_states = [res["zero_force"][i] for i in keep]
+    t = time.perf_counter()
+    zero = _block(phis, zero_states, res["zero_force"][k_ref], "zero force")
+    blocks = []
+    for a in alphas:
+        rows = res["at_alpha13"][a]
+        blocks.append(dict(_block(phis, [rows[i] for i in keep], rows[k_ref], f"alpha13 = {a:g}"),
+                           target_alpha13=a))
+    timings["fits"] = time.perf_counter() - t
+    return zero, blocks, res, unit
 
 
 def _fmt(v, spec=".4f"):

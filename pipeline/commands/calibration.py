@@ -12,11 +12,13 @@
 
     rbcshear compare [--potentials FILE.h5] [--eta-in X] [--potential F0|Fa]
                      [--shear-rates G1,G2,...] [--tol T] [--out DIR] [--no-figures] [--json]
+                     [--uncertainty [--samples N] [--seed S] [--across-constructions] ...]
         → the deformable model with the calibrated and the fixed-fit coefficients side by
           side: coefficients, γ̇*_tb, γ̇*_tt, TT frequency and swinging amplitudes at a few
           shear rates; figures F1, F2, α12, f2, f3 against α13 (mesh data, calibrated fit,
           fixed fit) as PNG + PDF in DIR. JSON keys (interface): ``calibrated`` and
-          ``fixed_fits``, each {``shear_rate_tb``, ``shear_rate_tt``, ...}.
+          ``fixed_fits``, each {``shear_rate_tb``, ``shear_rate_tt``, ...}; with
+          --uncertainty also ``uncertainty`` (:mod:`pipeline.commands.uncertainty`).
 
 Material parameters default to spec 0 (μ = 6 pN/μm, κ = 0.2 pN·μm, S = 135 μm², V = 94 μm³);
 the default potentials file is the one shipped in ``data/``. Bad input: one line naming the
@@ -29,13 +31,22 @@ import os
 import sys
 from pathlib import Path
 from pipeline.commands import finite_float, format_value
+from pipeline.commands.uncertainty import (add_uncertainty_arguments, check_uncertainty_arguments,
+                                           print_uncertainty, run_uncertainty)
+
+# The handlers' imports (the calibration, the dynamics and matplotlib) are lazy, inside them: the command line
+# imports this module to build its parser, and `rbcshear --help` must start fast.
+__all__ = ["FUNCTIONS", "PHI90_BRANCHES", "F2_CONSTRUCTIONS", "MESH_PRESETS", "LABELS",
+           "shipped_potentials", "register", "calibration_report", "run_calibrate",
+           "print_calibrate", "print_branches", "print_F2_constructions",
+           "calibration_figures", "run_compare", "print_compare"]
 
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 FUNCTIONS = ("F1", "F2", "alpha12", "f2", "f3")
-PHI90_BRANCHES = ("symmetric", "free")             # pipeline.calibration.PHI90_BRANCHES (fast CLI start)
-F2_CONSTRUCTIONS = ("tangent", "window", "full")   # pipeline.calibration.F2_CONSTRUCTIONS
+PHI90_BRANCHES = ("symmetric", "free")             # pipeline.calibration.options.PHI90_BRANCHES (fast CLI start)
+F2_CONSTRUCTIONS = ("tangent", "window", "full")   # pipeline.calibration.options.F2_CONSTRUCTIONS
 MESH_PRESETS = ("fast", "standard", "precise")   # mesh_sim.presets.PRESET_NAMES (not imported here: fast CLI start)
 LABELS = {"F1": r"$F_1^*$ ($\mu R_0^2$)", "F2": r"$F_2^*$ ($\mu R_0^2$)", "alpha12": r"$\alpha_{12}$",
           "f2": r"$f_2$", "f3": r"$f_3$"}
@@ -102,6 +113,7 @@ def register(subparsers) -> None:
                    help="folder for the figures (default rbcshear-out)")
     p.add_argument("--no-figures", action="store_true", help="do not write figures")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_uncertainty_arguments(p)
     p.set_defaults(handler=run_compare, printer=print_compare)
 
 
@@ -187,8 +199,8 @@ def calibration_report(cal, path=None) -> dict:
 
 
 def run_calibrate(args) -> dict:
-    from pipeline.calibration import calibrate
-    from pipeline.potentials_file import write_potentials
+    from pipeline.calibration.protocol import calibrate
+    from pipeline.calibration.potentials_file import write_potentials
 
     powers = _parse_powers(args.powers)
     out = Path(args.out) if args.out else Path("rbcshear-out") / f"calibration_N{_vertices(args)}.h5"
@@ -224,7 +236,7 @@ def run_calibrate(args) -> dict:
     write_potentials(out, cal)
     report = calibration_report(cal, out)
     if not args.no_transitions:
-        from pipeline.comparison import F2_construction_transitions
+        from pipeline.calibration.comparison import F2_construction_transitions
 
         report["F2_construction_transitions"] = dict(
             eta_in=0.5, potential="F0", results=F2_construction_transitions(cal, 0.5, "F0"))
@@ -380,8 +392,8 @@ def calibration_figures(cal, out_dir, scene) -> list:
 
 
 def run_compare(args) -> dict:
-    from pipeline.comparison import compare, ratios
-    from pipeline.potentials_file import read_potentials
+    from pipeline.calibration.comparison import compare, ratios
+    from pipeline.calibration.potentials_file import read_potentials
     from reduced_model.coefficients import FIXED_FITS
 
     path = Path(args.potentials) if args.potentials else shipped_potentials()
@@ -394,6 +406,7 @@ def run_compare(args) -> dict:
     if not (args.tol > 0):
         raise ValueError(f"--tol {args.tol:g}: must be a finite number > 0")
     rates = _parse_rates(args.shear_rates)
+    check_uncertainty_arguments(args)
     if not args.no_figures:
         from pipeline.outputs import check_output_dir
         check_output_dir(args.out, "--out")  # before the dynamics, not after it
@@ -430,6 +443,8 @@ def run_compare(args) -> dict:
     out["potential"] = args.potential
     out["shear_rates"] = rates
     out["figures"] = figures
+    if args.uncertainty:
+        out["uncertainty"] = run_uncertainty(args, cal)
     return out
 
 
@@ -475,5 +490,7 @@ def print_compare(result: dict) -> None:
             print(f"  note ({name}): at gamma* = {', '.join(f'{g:g}' for g in out)} the cell visits "
                   f"alpha13 outside the fitted range [{rng[0]:.3g}, {rng[1]:.3g}]: its fits are "
                   f"extrapolated there")
+    if result.get("uncertainty"):
+        print_uncertainty(result["uncertainty"])
     if result.get("figures"):
         print("figures: " + ", ".join(result["figures"]))

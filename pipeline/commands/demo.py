@@ -12,6 +12,12 @@ from pathlib import Path
 
 import numpy as np
 
+# Lazy imports: the heavy modules (reduced_model's kernels, mesh_sim, matplotlib) are
+# imported inside the handlers. Every command module is imported to build the parser, and
+# importing them all would make `rbcshear --help` take ≈ 1.9 s instead of ≈ 0.1 s
+# (measured with `python -c`, docs/performance.md).
+
+
 AXES = (1.0, 0.25, 1.0)
 SCENE = "demo: fixed-shape staircase and deformable swinging (reduced model)"
 
@@ -110,3 +116,6 @@ def register(sub) -> None:
     p.add_argument("--points", type=int, default=40, help="points of the U_e staircase (default 40)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=demo_handler, printer=print_demo)
+
+
+__all__ = ["demo_handler", "print_demo", "register", "AXES", "SCENE", "MAX_DEMO_POINTS"]

@@ -13,6 +13,12 @@ from __future__ import annotations
 import math
 
 
+# Lazy imports: the heavy modules (reduced_model's kernels, mesh_sim, matplotlib) are
+# imported inside the handlers. Every command module is imported to build the parser, and
+# importing them all would make `rbcshear --help` take ≈ 1.9 s instead of ≈ 0.1 s
+# (measured with `python -c`, docs/performance.md).
+
+
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "factors",
@@ -83,3 +89,6 @@ def run_factors(args) -> dict:
             "time_unit": "1/shear_rate",
         },
     }
+
+
+__all__ = ["register", "run_factors"]

@@ -18,12 +18,21 @@ import math
 import os
 import sys
 
+from pipeline import __version__
+from pipeline.commands.printing import json_safe
+
 # the minimizer's small BLAS calls gain nothing from threads on a shared 2-core machine
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 
 # ------------------------------------------------------------------ arguments
+# Lazy imports: the heavy modules (reduced_model's kernels, mesh_sim, matplotlib) are
+# imported inside the handlers. Every command module is imported to build the parser, and
+# importing them all would make `rbcshear --help` take ≈ 1.9 s instead of ≈ 0.1 s
+# (measured with `python -c`, docs/performance.md).
+
+
 def _add_model_arguments(parser):
     parser.add_argument("--vertices", type=int, default=578, metavar="N",
                         help="number of mesh vertices (default 578; 100..200000)")
@@ -223,11 +232,31 @@ def _state_json(rec):
 
 
 def run_stretch(args) -> dict:
-    import numpy as np
+    """``rbcshear stretch``: check the inputs, stretch the rest state, compare with Mills,
+    write the states (VTU), the Mills figure and stretch.json when ``--out`` is given."""
+    mode, values = _stretch_inputs(args)
+    rest = _rest_state(args)
+    curve = _stretch_curve(args, rest, mode, values)
+    states = [_state_json(r) for r in curve.records()]
+    result = {
+        "mode": mode,
+        "n_vertices": int(rest.n_vertices),
+        "patch_sizes": curve.parameters["patch_sizes"],
+        "contact_diameter_um": args.contact_diameter if args.patch_fraction is None else None,
+        "patch_fraction": args.patch_fraction,
+        "model": rest.model.parameters(),
+        "all_converged": curve.all_converged,
+        "states": states,
+    }
+    datasets = _add_mills_comparison(result, curve)
+    if args.out:
+        result["written"] = _write_stretch_files(args, rest, curve, mode, datasets, result)
+    return result
 
-    from mesh_sim.mesh import write_mesh
-    from mesh_sim.stretch import stretch_displacement_control, stretch_force_control
 
+def _stretch_inputs(args) -> tuple[str, list]:
+    """(mode, values) of a stretch: forces (pN) or separations (μm), checked with the other
+    inputs and the work they ask for before any work; the output folder made."""
     if args.forces is not None:
         values = _parse_list("--forces", args.forces, "pN")
         mode = "force"
@@ -265,7 +294,13 @@ def run_stretch(args) -> dict:
             raise ValueError(f"--out {args.out!r}: exists and is not a directory")
         os.makedirs(args.out, exist_ok=True)
 
-    rest = _rest_state(args)
+    return mode, values
+
+
+def _stretch_curve(args, rest, mode: str, values: list):
+    """The stretch protocol (force or displacement control) with a progress bar."""
+    from mesh_sim.stretch import stretch_displacement_control, stretch_force_control
+
     bar = None
     if sys.stderr.isatty():
         from tqdm import tqdm
@@ -300,26 +335,21 @@ def run_stretch(args) -> dict:
         if bar is not None:
             bar.close()
 
-    states = [_state_json(r) for r in curve.records()]
-    result = {
-        "mode": mode,
-        "n_vertices": int(rest.n_vertices),
-        "patch_sizes": curve.parameters["patch_sizes"],
-        "contact_diameter_um": args.contact_diameter if args.patch_fraction is None else None,
-        "patch_fraction": args.patch_fraction,
-        "model": rest.model.parameters(),
-        "all_converged": curve.all_converged,
-        "states": states,
-    }
-    # Mills comparison over the force range covered by the states
-    from mesh_sim.validation import compare_with_mills, mills_datasets, plot_mills_comparison
+    return curve
+
+
+def _add_mills_comparison(result: dict, curve):
+    """Put the comparison with Mills 2004 over the computed force range into ``result``;
+    returns the Mills datasets (None when they cannot be read)."""
+    import numpy as np
+
+    from mesh_sim.validation import compare_with_mills, mills_datasets
 
     try:
         datasets = mills_datasets()
     except ValueError:
         datasets = None
     forces = curve.column("force_pN")
-    order = np.argsort(forces)
     uniq = np.unique(forces)
     if datasets is not None and len(uniq) >= 2:
         # one value per force (the last state at a repeated force)
@@ -332,33 +362,40 @@ def run_stretch(args) -> dict:
             for name, rep in comp.items()}
         result["mills"]["note"] = ("model interpolated (PCHIP) at data forces inside the computed force "
                                    "range; D_A = L1, D_T = L3, unscaled")
-    if args.out:
-        written = []
-        width = len(str(len(curve.states)))
-        for i, st in enumerate(curve.states):
-            tag = f"f{st.record['force_pN']:.1f}pN" if mode == "force" else f"d{st.record['target_separation_um']:.2f}um"
-            path = os.path.join(args.out, f"state_{i:0{width}d}_{tag}.vtu")
-            write_mesh(path, st.x, rest.faces, _point_data(rest.model, st.x, rest.vertices))
-            written.append(path)
-        if datasets is not None:
-            from pipeline import __version__
+    return datasets
 
-            written += plot_mills_comparison(
-                forces[order], curve.column("L1_um")[order], curve.column("L3_um")[order],
-                os.path.join(args.out, "mills_comparison"), datasets,
-                metadata={"Creator": f"rbcshear {__version__}", "Subject": f"rbcshear stretch ({mode})"})
-        import json
 
-        summary = os.path.join(args.out, "stretch.json")
-        tmp = summary + ".tmp"
-        from pipeline.cli import _json_safe
+def _write_stretch_files(args, rest, curve, mode: str, datasets, result: dict) -> list:
+    """The states as VTU files, the Mills figure and stretch.json in ``--out``; their paths."""
+    import json
 
-        with open(tmp, "w") as fh:
-            json.dump(_json_safe(result), fh, indent=2)
-        os.replace(tmp, summary)
-        written.append(summary)
-        result["written"] = [os.path.abspath(p) for p in written]
-    return result
+    import numpy as np
+
+    from mesh_sim.mesh import write_mesh
+    from mesh_sim.validation import plot_mills_comparison
+
+    forces = curve.column("force_pN")
+    order = np.argsort(forces)
+    written = []
+    width = len(str(len(curve.states)))
+    for i, st in enumerate(curve.states):
+        tag = f"f{st.record['force_pN']:.1f}pN" if mode == "force" else f"d{st.record['target_separation_um']:.2f}um"
+        path = os.path.join(args.out, f"state_{i:0{width}d}_{tag}.vtu")
+        write_mesh(path, st.x, rest.faces, _point_data(rest.model, st.x, rest.vertices))
+        written.append(path)
+    if datasets is not None:
+        written += plot_mills_comparison(
+            forces[order], curve.column("L1_um")[order], curve.column("L3_um")[order],
+            os.path.join(args.out, "mills_comparison"), datasets,
+            metadata={"Creator": f"rbcshear {__version__}", "Subject": f"rbcshear stretch ({mode})"})
+    summary = os.path.join(args.out, "stretch.json")
+    tmp = summary + ".tmp"
+
+    with open(tmp, "w") as fh:
+        json.dump(json_safe(result), fh, indent=2)
+    os.replace(tmp, summary)
+    written.append(summary)
+    return [os.path.abspath(p) for p in written]
 
 
 def print_stretch(result: dict) -> None:
@@ -383,3 +420,6 @@ def print_stretch(result: dict) -> None:
                       f"{m['DT']['rms_deviation_um']:.3f} um ({m['DT']['n_outside']} outside)")
     if "written" in result:
         print(f"wrote {len(result['written'])} files")
+
+
+__all__ = ["register", "run_mesh", "run_stretch", "print_stretch", "MAX_FORCE_PN", "STATE_KEYS"]

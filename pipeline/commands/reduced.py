@@ -15,6 +15,13 @@ from __future__ import annotations
 import argparse
 
 from pipeline.commands import finite_float
+from pipeline.commands.printing import print_table
+
+# Lazy imports: the heavy modules (reduced_model's kernels, mesh_sim, matplotlib) are
+# imported inside the handlers. Every command module is imported to build the parser, and
+# importing them all would make `rbcshear --help` take ≈ 1.9 s instead of ≈ 0.1 s
+# (measured with `python -c`, docs/performance.md).
+
 
 ACCEPTS = {
     "ks": "--axes A1 A2 A3 and --eta-eff X (no potential)",
@@ -32,8 +39,6 @@ MODEL_ARGS = ("axes", "eta_eff", "potential", "U_e", "shear_rate", "E0", "eta_in
 FLAG_OF = {"axes": "--axes", "eta_eff": "--eta-eff", "potential": "--potential", "U_e": "--U-e",
            "shear_rate": "--shear-rate", "E0": "--E0", "eta_in": "--eta-in",
            "eta_mb": "--eta-mb", "fa_shape_term": "--fa-shape-term"}
-
-
 
 
 def add_accuracy_arguments(parser) -> None:
@@ -136,7 +141,6 @@ def classify_handler(args) -> dict:
 
 
 def print_classification(result: dict) -> None:
-    from pipeline.cli import print_table
 
     head = f"regime: {result['regime']}"
     if result.get("ratio"):
@@ -172,3 +176,8 @@ def register(sub) -> None:
     add_accuracy_arguments(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=classify_handler, printer=print_classification)
+
+
+__all__ = ["add_accuracy_arguments", "accuracy_from_args", "build_model", "classify_handler",
+           "print_classification", "register", "ACCEPTS", "ALLOWED", "MODEL_ARGS", "FLAG_OF",
+           "EXIT_STATUS"]

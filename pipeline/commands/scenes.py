@@ -17,6 +17,14 @@ import os
 import sys
 import time
 
+from pipeline.commands.printing import print_json, print_table
+
+
+# Lazy imports: the heavy modules (reduced_model's kernels, mesh_sim, matplotlib) are
+# imported inside the handlers. Every command module is imported to build the parser, and
+# importing them all would make `rbcshear --help` take ≈ 1.9 s instead of ≈ 0.1 s
+# (measured with `python -c`, docs/performance.md).
+
 
 def _log(text: str) -> None:
     sys.stderr.write(text + "\n")
@@ -32,8 +40,9 @@ def run_scene(path, *, dry_run=False, force=(), resolution=None, progress=True,
               cache=None, log=_log, scheduler=None) -> dict:
     """Load, plan and (unless dry_run) execute one scene; returns the result dict."""
     from pipeline.cache import Cache
-    from pipeline.scenes import find_scene, load_scene, make_plan
-    from pipeline.stages import execute, preflight, validate_inputs
+    from pipeline.scenes.plan import make_plan
+    from pipeline.scenes.run import execute, preflight, validate_inputs
+    from pipeline.scenes.scene import find_scene, load_scene
 
     scene = load_scene(find_scene(str(path)), resolution=resolution)
     cache = cache or Cache()
@@ -59,7 +68,6 @@ def run_scene(path, *, dry_run=False, force=(), resolution=None, progress=True,
 
 
 def print_run(result: dict) -> None:
-    from pipeline.cli import print_table
     if "scenes" in result:
         for item in result["scenes"]:
             status = "ok" if item.get("ok") else f"FAILED: {item.get('error')}"
@@ -93,7 +101,7 @@ def print_run(result: dict) -> None:
 
 
 def run_handler(args) -> dict | None:
-    from pipeline.scenes import bundled_scenes, load_scene
+    from pipeline.scenes.scene import bundled_scenes, load_scene
 
     force = tuple(args.force or ())
     if args.all:
@@ -121,7 +129,6 @@ def run_handler(args) -> dict | None:
         result = {"scenes": items, "seconds": round(time.perf_counter() - t0, 2)}
         failed = [i["scene"] for i in items if not i["ok"]]
         if args.json:
-            from pipeline.cli import print_json
             print_json(result)
         else:
             print_run(result)
@@ -138,7 +145,7 @@ def run_handler(args) -> dict | None:
 
 
 def scenes_handler(args):
-    from pipeline.scenes import bundled_scenes, load_scene
+    from pipeline.scenes.scene import bundled_scenes, load_scene
     out = []
     for path in bundled_scenes():
         scene = load_scene(path)
@@ -171,8 +178,8 @@ def print_cache_list(result) -> None:
 #: the stage names a plan gives (pipeline.scenes.build_stages), and so the names entries carry
 STAGE_NAMES = ("calibration", "comparison", "ks_closed_form", "lock_window", "outputs", "potentials",
                "return_map", "sensitivity", "sweep", "sweep_calibrated", "sweep_down", "sweep_fixed_fits",
-               "sweep_up", "trajectory", "transitions")
-
+               "sweep_up", "tank_treading", "tank_treading_calibrated", "tank_treading_fixed_fits",
+               "thresholds", "thresholds_calibrated", "thresholds_fixed_fits", "trajectory", "transitions")
 
 
 def cache_clean_handler(args) -> dict:
@@ -223,3 +230,8 @@ def register(sub) -> None:
     q.add_argument("--stage", default=None, help="remove only the entries of this stage")
     q.add_argument("--json", action="store_true")
     q.set_defaults(handler=cache_clean_handler, printer=print_cache_clean)
+
+
+__all__ = ["run_scene", "print_run", "run_handler", "scenes_handler", "print_scenes",
+           "cache_list_handler", "print_cache_list", "cache_clean_handler",
+           "print_cache_clean", "register", "STAGE_NAMES"]

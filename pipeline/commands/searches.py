@@ -22,9 +22,15 @@ interface. Bad arguments give one line naming the argument and exit status 2.
 from __future__ import annotations
 
 import argparse
+
 from pipeline.commands import finite_float
+from pipeline.commands.printing import print_table
 
 
+# Lazy imports: the heavy modules (reduced_model's kernels, mesh_sim, matplotlib) are
+# imported inside the handlers. Every command module is imported to build the parser, and
+# importing them all would make `rbcshear --help` take ≈ 1.9 s instead of ≈ 0.1 s
+# (measured with `python -c`, docs/performance.md).
 
 
 def _positive_int(text: str) -> int:
@@ -102,7 +108,6 @@ def lock_window_handler(args) -> dict:
 
 
 def print_lock_window(result: dict) -> None:
-    from pipeline.cli import print_table
 
     p, q = result["ratio"]
     print(f"{p}:{q} window of {result['potential']} {result['axes']} eta_eff={result['eta_eff']:g}: "
@@ -162,7 +167,6 @@ def transitions_handler(args) -> dict:
 
 
 def print_transitions(result: dict) -> None:
-    from pipeline.cli import print_table
 
     for k in ("tb", "tt"):
         value = result[f"shear_rate_{k}"]
@@ -320,3 +324,8 @@ def register(sub) -> None:
                    help=f"refuse a sweep of more points than this before it starts (default {MAX_POINTS_DEFAULT})")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=sweep_handler, printer=print_sweep)
+
+
+__all__ = ["lock_window_handler", "print_lock_window", "transitions_handler",
+           "print_transitions", "sweep_handler", "print_sweep", "register",
+           "MAX_POINTS_DEFAULT"]

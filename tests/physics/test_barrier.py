@@ -11,7 +11,7 @@ import pytest
 from mesh_sim.phase_grid import free_energy_on_phase_grid, phase_hold, relax_at_phase, section_tilt
 from mesh_sim.quarter_turn import quarter_turn_setup
 from mesh_sim.rest_state import build_rest_state
-from pipeline.barrier_fits import barrier_shape, fit_barrier_shapes, fit_one
+from pipeline.calibration.barrier_fits import barrier_shape, fit_barrier_shapes, fit_one
 
 MU_R0SQ = 6.0 * 135.0 / (4.0 * math.pi)  # pN·μm
 GRID_DEG = (0.0, 22.5, -22.5, 90.0)

@@ -10,9 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline.calibration import calibrate, fixed_fit_barrier
-from pipeline.comparison import compare
-from pipeline.potentials_file import read_potentials, write_potentials
+from pipeline.calibration.fits import fixed_fit_barrier
+from pipeline.calibration.protocol import calibrate
+from pipeline.calibration.comparison import compare
+from pipeline.calibration.potentials_file import read_potentials, write_potentials
 from reduced_model.coefficients import FIXED_FITS
 from reduced_model.shape_factors import ellipsoid_factors_from_alphas
 
@@ -138,7 +139,7 @@ def test_displacement_control_brackets_the_zero_force_state(cal):
 def test_refit_changes_only_the_fits(cal, tmp_path):
     """Degrees are parameters: refitting the stored equilibria with a quadratic F2 needs no
     mesh work, leaves the equilibria alone and lowers F2's residual (the data are curved)."""
-    from pipeline.calibration import refit
+    from pipeline.calibration.protocol import refit
 
     with pytest.raises(ValueError, match="tangent construction.*is a straight line"):
         refit(cal, powers={"F2": (0, 1, 2)})
@@ -216,7 +217,7 @@ def test_tangent_construction_reproduces_the_zero_force_state(cal):
     c0 = F(a*, π/2) − F1(a*) − c1 a*: F1 + F2 is stationary at a* with the state's own
     energy, and its minimum is that state. On the symmetric branch the line is close to
     the paper's 0.2 + 0.8 α13 (measured 0.173 + 0.740 α13)."""
-    from pipeline.calibration import tangent_F2
+    from pipeline.calibration.fits import tangent_F2
 
     s = cal.parameters["summary"]
     z = s["quarter_turn_zero_force"]
@@ -231,7 +232,7 @@ def test_tangent_construction_reproduces_the_zero_force_state(cal):
     # the paper's own zero-force state (a* = −0.1, 0.138 μR0²) through the fixed F1 gives
     # back ≈ its line 0.2 + 0.8 α13 (spec 2.5 quotes 0.17 + 0.76; with the fixed F1 exactly
     # it is 0.1786 + 0.830 α13, and 0.176 + 0.800 at the fixed fits' own a* = −0.0966)
-    from pipeline.fits import fit_polynomial
+    from pipeline.calibration.polynomial import fit_polynomial
     a = np.linspace(-0.2, 0.5, 50)
     F1_fixed = fit_polynomial("F1", a, FIXED_FITS.F1(a), (2, 3, 4))
     paper = tangent_F2(F1_fixed, -0.1, 0.138)
@@ -316,7 +317,7 @@ def test_shipped_file_was_made_by_this_calibration_code():
     """The shipped file's provenance holds the hash of the code that made it (mesh_sim and
     the calibration modules): edit that code and this fails until the file is regenerated
     (`rbcshear calibrate --out data/calibration_N578.h5`)."""
-    from pipeline.calibration import calibration_code_sha256
+    from pipeline.calibration.options import calibration_code_sha256
 
     shipped = read_potentials(SHIPPED)
     assert shipped.provenance.get("code_sha256") == calibration_code_sha256(), \
@@ -328,7 +329,7 @@ def test_code_hash_covers_every_module_a_calibration_runs(cal):
     (or is package glue), so no edit to calibration code escapes the hash test."""
     import sys
 
-    from pipeline.calibration import CALIBRATION_CODE
+    from pipeline.calibration.options import CALIBRATION_CODE
 
     listed = {p[:-3].replace("/", ".") for p in CALIBRATION_CODE}
     loaded = {m for m in sys.modules if m.startswith("mesh_sim.")}
@@ -354,7 +355,7 @@ def test_shipped_file_is_made_by_the_command_and_matches_a_fresh_run(cal):
 def test_two_runs_give_the_same_file_contents(cal, tmp_path):
     """Issue 10 item 6: the same arguments give the same fits and equilibria, bit for bit
     (the payload checksum covers both), and the same parameters but for the timings."""
-    from pipeline.potentials_file import _payload_sha256
+    from pipeline.calibration.potentials_file import _payload_sha256
 
     again = calibrate(578, progress=False)
     assert _payload_sha256(again.fits, again.equilibria) == _payload_sha256(cal.fits, cal.equilibria)

@@ -22,7 +22,7 @@ import pytest
 from mesh_sim import presets as MP
 from mesh_sim.rest_state import build_rest_state
 from mesh_sim.validation import run_mills_validation
-from pipeline.calibration import calibrate, summary_of
+from pipeline.calibration.protocol import calibrate, summary_of
 
 HELDOUT = dict(shear_modulus=6.0, bending_rigidity=0.4, area=135.0, volume=90.0)
 MILLS_REF = dict(n_vertices=5000, force_tol_pN=1e-3)

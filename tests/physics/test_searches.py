@@ -236,7 +236,7 @@ def test_a_map_failing_outside_the_fitted_range_says_why():
     import dataclasses
     from pathlib import Path
 
-    from pipeline.potentials_file import read_potentials
+    from pipeline.calibration.potentials_file import read_potentials
     from reduced_model.coefficients import Polynomial
     from reduced_model.searches import SECTION_PHI, CycleFunction
     shipped = Path(__file__).resolve().parents[2] / "data" / "calibration_N578.h5"

@@ -90,7 +90,7 @@ def test_one_dimensional_and_degenerate_shapes():
 
 
 def test_interrupted_adaptive_store_sweep_resumes_to_identical_numbers(tmp_path):
-    from pipeline.sweep_store import SweepStore, run_sweep
+    from pipeline.sweeps.store import SweepStore, run_sweep
     from reduced_model.models import FixedShapeModel
     from reduced_model.simulate import Accuracy
     acc = Accuracy(t_transient=50, t_measure=300, stop_sections=20, settle_tol=1e-9)

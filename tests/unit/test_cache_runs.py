@@ -8,7 +8,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from pipeline import stages as S
+from pipeline.scenes import plan as S
 from pipeline.cache import Cache
 from pipeline.commands.scenes import run_scene
 from pipeline.scenes import load_scene, make_plan

@@ -8,8 +8,8 @@ import pytest
 
 from pipeline.cli import main
 from mesh_sim import presets as MP
-from pipeline.fits import DEFAULT_POWERS, fit_polynomial
-from pipeline.potentials_file import Calibration, default_provenance, read_potentials
+from pipeline.calibration.polynomial import DEFAULT_POWERS, fit_polynomial
+from pipeline.calibration.potentials_file import Calibration, default_provenance, read_potentials
 from reduced_model.coefficients import FIXED_FITS
 
 SHIPPED = Path(__file__).resolve().parents[2] / "data" / "calibration_N578.h5"
@@ -46,7 +46,7 @@ def test_calibrate_json_keys_and_file(capsys, tmp_path, monkeypatch):
         seen.update(args=args, kwargs=kwargs)
         return _fake_calibration(*args, **kwargs)
 
-    monkeypatch.setattr("pipeline.calibration.calibrate", fake)
+    monkeypatch.setattr("pipeline.calibration.protocol.calibrate", fake)
     out = tmp_path / "sub" / "cal.h5"
     code, text, err = _run(["calibrate", "--vertices", "600", "--out", str(out), "--shear-modulus", "5",
                             "--powers", "F2=0,1,2", "--json"], capsys)
@@ -67,7 +67,7 @@ def test_calibrate_json_keys_and_file(capsys, tmp_path, monkeypatch):
 
 
 def test_calibrate_table_output(capsys, tmp_path, monkeypatch):
-    monkeypatch.setattr("pipeline.calibration.calibrate", _fake_calibration)
+    monkeypatch.setattr("pipeline.calibration.protocol.calibrate", _fake_calibration)
     code, text, err = _run(["calibrate", "--out", str(tmp_path / "c.h5")], capsys)
     assert code == 0, err
     assert "quarter-turn zero-force state" in text and "F1" in text
@@ -158,7 +158,7 @@ def test_calibrate_preset_flag_reaches_calibrate(capsys, tmp_path, monkeypatch):
         seen.update(args=args, kwargs=kwargs)
         return _fake_calibration(*args, **kwargs)
 
-    monkeypatch.setattr("pipeline.calibration.calibrate", fake)
+    monkeypatch.setattr("pipeline.calibration.protocol.calibrate", fake)
     monkeypatch.chdir(tmp_path)
     code, text, err = _run(["calibrate", "--preset", "fast", "--json"], capsys)
     assert code == 0, err
@@ -213,7 +213,7 @@ def test_branch_and_F2_flags_reach_calibrate(capsys, tmp_path, monkeypatch):
         seen.update(kwargs)
         return _fake_calibration(*args, **kwargs)
 
-    monkeypatch.setattr("pipeline.calibration.calibrate", fake)
+    monkeypatch.setattr("pipeline.calibration.protocol.calibrate", fake)
     out = tmp_path / "b.h5"
     code, text, err = _run(["calibrate", "--out", str(out), "--phi90-branch", "free", "--both-branches",
                             "--f2", "window", "--f2-window", "-0.1", "0.04", "--no-transitions", "--json"], capsys)

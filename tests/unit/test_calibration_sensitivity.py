@@ -2,7 +2,7 @@
 what it measures."""
 import pytest
 
-from pipeline.calibration_sensitivity import run_sensitivity, sensitivity_table, sensitivity_variants
+from pipeline.calibration.sensitivity import run_sensitivity, sensitivity_table, sensitivity_variants
 
 
 def test_variants_change_one_thing_at_a_time_around_the_presets_base():

@@ -9,8 +9,8 @@ import pytest
 
 distributed = pytest.importorskip("distributed")
 
-from pipeline.executors import DaskExecutor, LocalExecutor  # noqa: E402
-from pipeline.sweep_store import SweepStore, run_sweep  # noqa: E402
+from pipeline.sweeps.executors import DaskExecutor, LocalExecutor  # noqa: E402
+from pipeline.sweeps.store import SweepStore, run_sweep  # noqa: E402
 from reduced_model import sweeps  # noqa: E402
 from reduced_model.models import DeformableModel, FixedShapeModel  # noqa: E402
 from reduced_model.simulate import Accuracy  # noqa: E402

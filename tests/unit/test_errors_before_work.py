@@ -23,7 +23,7 @@ def test_calibrate_out_below_a_file_is_refused_before_the_mesh_work(tmp_path, ca
     blocker = tmp_path / "FILE"
     blocker.write_text("x")
     called = []
-    monkeypatch.setattr("pipeline.calibration.calibrate", lambda *a, **k: called.append(1))
+    monkeypatch.setattr("pipeline.calibration.protocol.calibrate", lambda *a, **k: called.append(1))
     t0 = time.perf_counter()
     code, out, err = _run(["calibrate", "--out", str(blocker / "x.h5")], capsys)
     assert code == 2 and out == "" and not called
@@ -34,7 +34,7 @@ def test_calibrate_out_below_a_file_is_refused_before_the_mesh_work(tmp_path, ca
 def test_compare_out_that_is_a_file_is_refused_before_the_dynamics(tmp_path, capsys, monkeypatch):
     blocker = tmp_path / "FILE"
     blocker.write_text("x")
-    monkeypatch.setattr("pipeline.comparison.compare", lambda *a, **k: pytest.fail("computed"))
+    monkeypatch.setattr("pipeline.calibration.comparison.compare", lambda *a, **k: pytest.fail("computed"))
     code, out, err = _run(["compare", "--out", str(blocker)], capsys)
     assert code == 2 and "--out" in err and "is a file" in err and len(err.strip().splitlines()) == 1
 
@@ -45,7 +45,7 @@ def test_scene_output_folder_that_is_a_file_is_refused_before_any_stage(tmp_path
     (tmp_path / "s.toml").write_text('compute = "staircase"\n[model]\nkind = "fixed"\naxes = [1.0, 0.25, 1.0]\n'
                                      'U_e = 0.78\n[sweep.x]\nparameter = "eta_eff"\nstart = 0.5\nstop = 2.0\n'
                                      'points = 4\n[output]\nfolder = "blocker"\n')
-    import pipeline.stages as st
+    import pipeline.scenes.run as st
     monkeypatch.setattr(st, "RUNNERS", {k: (lambda *a: pytest.fail("a stage ran")) for k in st.RUNNERS})
     code, out, err = _run(["run", str(tmp_path / "s.toml")], capsys)
     assert code == 2 and "output.folder" in err and "is a file" in err
@@ -182,9 +182,9 @@ def test_copied_name_lists_agree_with_their_sources():
     """The command line and the scene reader copy a few name lists (so that --help and
     reading a scene need no mesh code); the copies must not drift from the sources."""
     import mesh_sim.presets as MP
-    import pipeline.calibration as CAL
+    import pipeline.calibration.options as CAL
     import pipeline.commands.calibration as CMD
-    import pipeline.scenes as SC
+    import pipeline.scenes.vocabulary as SC
     from mesh_sim.quarter_turn import PHI90_BRANCHES
 
     assert CAL.PHI90_BRANCHES == CMD.PHI90_BRANCHES == SC.PHI90_BRANCHES == PHI90_BRANCHES

@@ -15,7 +15,7 @@ import h5py
 import numpy as np
 import pytest
 
-from pipeline.potentials_file import PotentialsFileError, read_potentials
+from pipeline.calibration.potentials_file import PotentialsFileError, read_potentials
 from pipeline.scenes import SceneError, bundled_scenes, load_scene
 
 SHIPPED = Path(__file__).resolve().parents[2] / "data" / "calibration_N578.h5"
@@ -123,7 +123,7 @@ def test_altered_values_in_a_partial_sweep_file_are_recomputed_not_resumed(tmp_p
     checksum-valid result; each point now carries a CRC-32 of its values."""
     from reduced_model.models import FixedShapeModel
     from reduced_model.simulate import Accuracy
-    from pipeline.sweep_store import SweepStore, run_sweep
+    from pipeline.sweeps.store import SweepStore, run_sweep
 
     U = np.linspace(0.70, 0.85, 6)
     models = [FixedShapeModel((1.0, 0.25, 1.0), float(u)) for u in U]
@@ -149,7 +149,7 @@ def test_random_damage_to_a_partial_sweep_file_never_changes_the_result(tmp_path
     and ends with the numbers of an undamaged run, or refuses cleanly."""
     from reduced_model.models import FixedShapeModel
     from reduced_model.simulate import Accuracy
-    from pipeline.sweep_store import SweepStore, run_sweep
+    from pipeline.sweeps.store import SweepStore, run_sweep
 
     U = np.linspace(0.70, 0.85, 4)
     models = [FixedShapeModel((1.0, 0.25, 1.0), float(u)) for u in U]

@@ -4,7 +4,8 @@ tests/physics/test_mesh_presets.py)."""
 import pytest
 
 from mesh_sim import presets as MP
-from pipeline.calibration import DEFAULT_OPTIONS, calibrate, preset_arguments
+from pipeline.calibration.options import DEFAULT_OPTIONS, preset_arguments
+from pipeline.calibration.protocol import calibrate
 from pipeline.commands.calibration import MESH_PRESETS
 
 

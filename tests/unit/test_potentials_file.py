@@ -3,8 +3,8 @@ wrong-schema files, atomic writes; and the polynomial fits behind it."""
 import numpy as np
 import pytest
 
-from pipeline.fits import DEFAULT_POWERS, fit_polynomial, max_curve_difference
-from pipeline.potentials_file import (Calibration, PotentialsFileError, read_potentials,
+from pipeline.calibration.polynomial import DEFAULT_POWERS, fit_polynomial, max_curve_difference
+from pipeline.calibration.potentials_file import (Calibration, PotentialsFileError, read_potentials,
                                       write_potentials)
 from reduced_model.coefficients import FIXED_FITS
 

@@ -115,7 +115,7 @@ def test_a_sweep_file_held_by_another_process_is_never_restarted(tmp_path):
     import h5py
     import numpy as np
 
-    from pipeline.sweep_store import SweepFileBusy, SweepStore
+    from pipeline.sweeps.store import SweepFileBusy, SweepStore
 
     path = tmp_path / "s.h5"
     store = SweepStore(path, "key", (4,), {"U_e": np.linspace(0.7, 0.8, 4)})

@@ -9,8 +9,8 @@ import pytest
 
 from pipeline.cache import Cache
 from pipeline.commands.scenes import run_scene
-from pipeline.fits import UNITS, PolynomialFit
-from pipeline.potentials_file import Calibration, write_potentials
+from pipeline.calibration.polynomial import UNITS, PolynomialFit
+from pipeline.calibration.potentials_file import Calibration, write_potentials
 from reduced_model.coefficients import FIXED_FITS
 
 
@@ -44,7 +44,7 @@ formats = ["png"]
 
 
 @pytest.mark.parametrize("extra, source", [
-    ("", "pipeline.comparison.compare"),
+    ("", "pipeline.calibration.comparison.compare"),
     # an explicit η_mb* (here the default 3.1 η_in*) is outside compare()'s arguments: the
     # stage then computes the same quantities itself from reduced_model
     ("eta_mb = 1.55", "compare_fallback"),
@@ -86,7 +86,7 @@ def test_report_states_the_branch_and_F2_construction_of_the_file(tmp_path, monk
     (tmp_path / "cmp.toml").write_text(SCENE.replace("EXTRA", ""))
     n = run_scene(tmp_path / "cmp.toml", cache=Cache(tmp_path / "c0"), log=None, progress=False)["summary_numbers"]
     assert "calibration" not in n
-    from pipeline.potentials_file import read_potentials
+    from pipeline.calibration.potentials_file import read_potentials
     cal = read_potentials(tmp_path / "ff.h5")
     cal.parameters = {"summary": {"phi90_branch": "free", "F2_construction": "full",
                                   "quarter_turn_zero_force": {"alpha13": -0.108, "energy_muR0sq": 0.089,

@@ -197,8 +197,8 @@ def test_bad_scene_fails_in_one_line_before_any_work(capsys, tmp_path, monkeypat
 
 def test_main_scene_without_the_shipped_file_stops_clearly(capsys, tmp_path, monkeypatch):
     """Without data/calibration_N578.h5 the main scene stops before any work, saying why."""
-    import pipeline.scenes as scenes
-    monkeypatch.setattr(scenes, "SHIPPED_CALIBRATION", tmp_path / "calibration_N578.h5")
+    import pipeline.scenes.model_choice as model_choice
+    monkeypatch.setattr(model_choice, "SHIPPED_CALIBRATION", tmp_path / "calibration_N578.h5")
     monkeypatch.setenv("RBCSHEAR_CACHE", str(tmp_path / "cache"))
     monkeypatch.chdir(tmp_path)
     assert main(["run", "main"]) == 2

@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from pipeline import stages as S
+from pipeline.scenes import stages as S
 from pipeline.cache import Cache, read_tree
 from pipeline.commands.scenes import run_scene
 from pipeline.scenes import load_scene, make_plan

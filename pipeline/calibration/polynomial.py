@@ -1,4 +1,9 @@
-"""Least-squares polynomial fits of the calibration (spec 2.5).
+"""Least-squares polynomial fits and their record (:class:`PolynomialFit`, spec 2.5).
+
+The fit record is what a potentials file stores (:mod:`pipeline.calibration.potentials_file`);
+which data the calibration fits, and how, is :mod:`pipeline.calibration.fits`. Kept apart
+from it so that reading a potentials file imports neither scipy.optimize nor
+scipy.interpolate (with them, importing the reader took 0.98 s instead of 0.46 s, measured).
 
 Each fit uses a fixed set of powers (the fixed fits' powers by default: F1 2, 3, 4 — no
 constant or linear term —; F2 0, 1; α12 0..3; f2 and f3 0, 1, 2, 4) and reports its
@@ -13,6 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from reduced_model.coefficients import Polynomial
+
+__all__ = ["DEFAULT_POWERS", "UNITS", "PolynomialFit", "fit_polynomial", "max_curve_difference"]
 
 #: default powers of each calibrated function (spec 1.3's fixed fits)
 DEFAULT_POWERS = {

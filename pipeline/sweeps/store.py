@@ -30,19 +30,27 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import subprocess
+import sys
+import zlib
 from pathlib import Path
 from typing import Callable
 
+import h5py
 import numpy as np
 
 from pipeline.outputs import atomic_path
+from pipeline.sweeps.executors import LocalExecutor
+from reduced_model import integrators as _int
+from reduced_model.adaptive import DEFAULT_COARSE_POINTS, AdaptivePlan
+from reduced_model.simulate import initial_state
+from reduced_model.sweeps import SweepResult, adaptive_fill, initial_states, wrap_angles
 
 SCHEMA = "rbcshear.sweep"
 SCHEMA_VERSION = 2   # 2: per-point CRC-32 of the stored values (point_crc)
 
 
 def _empty(n: int):
-    from reduced_model.sweeps import SweepResult
     return SweepResult.empty((n,))
 
 
@@ -54,7 +62,6 @@ def _fields(result) -> list[tuple[str, np.ndarray]]:
 def point_crcs(columns: list) -> np.ndarray:
     """CRC-32 of each point's stored values: ``columns`` a list of arrays with the points
     along axis 0 (the fields in file order); returns uint32 (k,)."""
-    import zlib
 
     rows = np.hstack([np.ascontiguousarray(c).reshape(len(c), -1).view(np.uint8) for c in columns])
     return np.array([zlib.crc32(r.tobytes()) for r in rows], dtype=np.uint32)
@@ -72,8 +79,6 @@ def _readable_in_a_child(path) -> bool:
     which no exception handler catches; resuming from such a file must not take the run
     down. A Python-level error (exit status 1: unreadable, locked by another process)
     counts as no crash: :meth:`SweepStore.open` handles those itself."""
-    import subprocess
-    import sys
 
     try:
         res = subprocess.run([sys.executable, "-c", _PROBE, str(path)], capture_output=True, text=True,
@@ -112,7 +117,6 @@ class SweepStore:
             why = "damaged: reading it crashes the HDF5 library"
         elif self.path.exists():
             try:
-                import h5py
                 with h5py.File(self.path, "r") as fh:
                     if fh.attrs.get("schema") != SCHEMA or int(fh.attrs.get("schema_version", -1)) != SCHEMA_VERSION:
                         why = "not a sweep file of this version"
@@ -139,7 +143,6 @@ class SweepStore:
         idx = np.flatnonzero(done)
         good = idx[point_crcs([values[n][idx] for n in values]) == crc[idx]] if idx.size else idx
         if good.size:
-            import h5py
             with h5py.File(self.path, "r+") as fh:
                 for n, arr in values.items():
                     fh[n][good] = arr[good]
@@ -151,7 +154,6 @@ class SweepStore:
         return self.state
 
     def _create(self) -> None:
-        import h5py
         with atomic_path(self.path) as tmp:
             with h5py.File(tmp, "w") as fh:
                 fh.attrs["schema"] = SCHEMA
@@ -169,12 +171,10 @@ class SweepStore:
 
     # -- reading
     def done_mask(self) -> np.ndarray:
-        import h5py
         with h5py.File(self.path, "r") as fh:
             return fh["done"][()].astype(bool)
 
     def read(self, names=None) -> dict:
-        import h5py
         with h5py.File(self.path, "r") as fh:
             names = names or [n for n, _ in _fields(_empty(1))]
             return {n: fh[n][()] for n in names}
@@ -197,7 +197,6 @@ class SweepStore:
     def write_chunk(self, grid_indices, part) -> None:
         """Store the flat SweepResult ``part`` at ``grid_indices`` (flat grid indices):
         values first (flushed), then their done flags."""
-        import h5py
         idx = np.asarray(grid_indices, dtype=np.int64).ravel()
         order = np.argsort(idx, kind="stable")
         sidx = idx[order]
@@ -235,15 +234,11 @@ def run_sweep(store: SweepStore, models: list, accuracy, initial=None, *,
     adaptive / coarse_points : adaptive sampling (:mod:`reduced_model.adaptive`; not with
     continuation): the plan is rebuilt from the points already stored, so a resumed
     adaptive sweep asks for exactly the points the uninterrupted one would;
-    executor : where the points run (:mod:`pipeline.executors`; default the local cores
+    executor : where the points run (:mod:`pipeline.sweeps.executors`; default the local cores
     with ``workers`` threads and ``chunk_size``); progress : an object with ``update(n)``
     (e.g. tqdm); on_chunk(grid_indices) is called after each chunk is stored.
     info: {points, already_done, computed, file_state, executor[, levels]}.
     """
-    from reduced_model import integrators as _int
-    from reduced_model.simulate import initial_state
-    from reduced_model.sweeps import initial_states, wrap_angles
-    from pipeline.executors import LocalExecutor
 
     ex = executor if executor is not None else LocalExecutor(workers, chunk_size)
     file_state = store.state or store.open()
@@ -265,8 +260,6 @@ def run_sweep(store: SweepStore, models: list, accuracy, initial=None, *,
     if adaptive:
         if continuation_axis is not None:
             raise ValueError("adaptive sampling needs independent points: no continuation")
-        from reduced_model.adaptive import DEFAULT_COARSE_POINTS, AdaptivePlan
-        from reduced_model.sweeps import adaptive_fill
         plan = AdaptivePlan(store.shape, coarse_points or DEFAULT_COARSE_POINTS)
         y0_all = initial_states(models, initial)
         result = store.result()
@@ -289,31 +282,8 @@ def run_sweep(store: SweepStore, models: list, accuracy, initial=None, *,
             for idx, part in ex.points([models[i] for i in missing], accuracy, y0, extensions):
                 stored(missing[idx], part)
     else:
-        rows = continuation_rows(store.shape, continuation_axis, direction)
-        n_steps = rows.shape[1]
-        first_missing = np.array([int(np.argmax(~done[r])) if (~done[r]).any() else n_steps
-                                  for r in rows])
-        saved = store.read(["status", "y_final"]) if already else None
-
-        def entering_state(r: int, m: int) -> np.ndarray:
-            # the state continuation hands step m of row r: the wrapped final state of the
-            # last successful step before m, else the initial state
-            for j in range(m - 1, -1, -1):
-                g = rows[r, j]
-                if saved["status"][g] == _int.STATUS_OK:
-                    return wrap_angles(saved["y_final"][g])
-            return initial_state(models[rows[r, 0]], initial)
-
-        for m in sorted(set(first_missing.tolist()) - {n_steps}):
-            group = np.flatnonzero(first_missing == m)
-            firsts = [models[rows[r, m]] for r in group]
-            start = (initial_states(firsts, initial) if m == 0 else
-                     np.stack([entering_state(int(r), m) for r in group]))
-            model_rows = [[models[g] for g in rows[r, m:]] for r in group]
-            width = n_steps - m
-            for idx, part in ex.rows(model_rows, accuracy, start, extensions):
-                rl, k = np.divmod(np.asarray(idx), width)
-                stored(rows[group[rl], m + k], part)
+        _continue_rows(store, models, accuracy, initial, continuation_axis, direction, ex,
+                       extensions, done, stored)
     result = store.result()
     if continuation_axis is not None:
         result.continuation = f"{list(store.coords)[continuation_axis]} {direction}"
@@ -321,4 +291,38 @@ def run_sweep(store: SweepStore, models: list, accuracy, initial=None, *,
     return result, info
 
 
-__all__ = ["SweepStore", "SweepFileBusy", "run_sweep", "continuation_rows", "SCHEMA", "SCHEMA_VERSION"]
+def _continue_rows(store: SweepStore, models: list, accuracy, initial, axis: int, direction: str,
+                   ex, extensions: int, done: np.ndarray, stored: Callable) -> None:
+    """The missing steps of a continuation sweep: each row resumes at its first missing
+    step from the stored (wrapped) final state of the step before it; ``stored(indices,
+    part)`` keeps each finished piece."""
+    already = int(done.sum())
+    rows = continuation_rows(store.shape, axis, direction)
+    n_steps = rows.shape[1]
+    first_missing = np.array([int(np.argmax(~done[r])) if (~done[r]).any() else n_steps
+                              for r in rows])
+    saved = store.read(["status", "y_final"]) if already else None
+
+    def entering_state(r: int, m: int) -> np.ndarray:
+        # the state continuation hands step m of row r: the wrapped final state of the
+        # last successful step before m, else the initial state
+        for j in range(m - 1, -1, -1):
+            g = rows[r, j]
+            if saved["status"][g] == _int.STATUS_OK:
+                return wrap_angles(saved["y_final"][g])
+        return initial_state(models[rows[r, 0]], initial)
+
+    for m in sorted(set(first_missing.tolist()) - {n_steps}):
+        group = np.flatnonzero(first_missing == m)
+        firsts = [models[rows[r, m]] for r in group]
+        start = (initial_states(firsts, initial) if m == 0 else
+                 np.stack([entering_state(int(r), m) for r in group]))
+        model_rows = [[models[g] for g in rows[r, m:]] for r in group]
+        width = n_steps - m
+        for idx, part in ex.rows(model_rows, accuracy, start, extensions):
+            rl, k = np.divmod(np.asarray(idx), width)
+            stored(rows[group[rl], m + k], part)
+
+
+__all__ = ["SweepStore", "SweepFileBusy", "run_sweep", "continuation_rows", "SCHEMA",
+           "SCHEMA_VERSION"]

@@ -21,17 +21,24 @@ from __future__ import annotations
 
 import datetime as _dt
 import hashlib
+import importlib.metadata as md
 import json
 import math
 import platform
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import h5py
 import numpy as np
 
-from pipeline.fits import DEFAULT_POWERS, UNITS, PolynomialFit
+from pipeline import __version__
+from pipeline.calibration.polynomial import DEFAULT_POWERS, UNITS, PolynomialFit
 from pipeline.outputs import atomic_path
 from reduced_model.coefficients import FUNCTION_NAMES, CoefficientSet
+
+__all__ = ["Calibration", "PotentialsFileError", "read_potentials", "write_potentials",
+           "coefficient_set_from_file", "default_provenance", "dependency_versions", "mesh_sha256",
+           "DEFAULT_POWERS", "UNITS", "SCHEMA", "SCHEMA_VERSION", "READABLE_VERSIONS"]
 
 SCHEMA = "rbcshear.potentials"
 SCHEMA_VERSION = 2
@@ -111,7 +118,7 @@ def _steering_sha256(fits: dict[str, PolynomialFit], equilibria: dict, alpha13_m
 
 
 def dependency_versions() -> dict:
-    import importlib.metadata as md
+    """The versions of Python and of the packages a calibration depends on."""
     out = {"python": platform.python_version()}
     for name in ("numpy", "scipy", "numba", "h5py", "trimesh", "meshio", "matplotlib"):
         try:
@@ -122,7 +129,8 @@ def dependency_versions() -> dict:
 
 
 def default_provenance(command: str = "", scene: str = "") -> dict:
-    from pipeline import __version__
+    """The provenance of a file made now: package and dependency versions, time (UTC),
+    command line, scene."""
     return {"package_version": __version__, "dependencies": dependency_versions(),
             "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
             "command": command, "scene": scene}
@@ -142,8 +150,6 @@ def _dataset(group, name, data):
 
 def write_potentials(path, calibration: Calibration) -> Path:
     """Write ``calibration`` to ``path`` atomically (the old file survives a crash)."""
-    import h5py
-
     path = Path(path)
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as fh:
@@ -192,10 +198,30 @@ def _fail(path, why):
     raise PotentialsFileError(f"{path}: not a usable potentials file: {why}")
 
 
+def _read_fit(path, g, name) -> PolynomialFit:
+    """The fit ``name`` of the open file's group ``g``, validated (a refusal naming the fit)."""
+    try:
+        powers = tuple(int(k) for k in g["powers"][()])
+        coef = np.asarray(g["coefficients"][()], dtype=float)
+        cov = np.asarray(g["covariance"][()], dtype=float)
+    except (KeyError, OSError) as exc:
+        _fail(path, f"fit {name!r} is damaged ({exc})")
+    if coef.shape != (len(powers),) or cov.shape != (len(powers), len(powers)):
+        _fail(path, f"fit {name!r} has inconsistent shapes")
+    if not (np.all(np.isfinite(coef)) and np.all(np.isfinite(cov))):
+        _fail(path, f"fit {name!r} holds non-finite numbers")
+    rng = tuple(float(v) for v in np.ravel(g.attrs["alpha13_range"]))
+    rms, npts = float(g.attrs["rms_residual"]), int(g.attrs["n_points"])
+    if len(rng) != 2 or not (math.isfinite(rng[0]) and math.isfinite(rng[1]) and -1 < rng[0] < rng[1] < 1):
+        _fail(path, f"fit {name!r} has an alpha13 range {rng} (finite lo < hi within (-1, 1) required)")
+    if not (math.isfinite(rms) and rms >= 0) or npts < 0 or len(set(powers)) != len(powers) \
+            or min(powers, default=0) < 0 or max(powers, default=0) > 8:
+        _fail(path, f"fit {name!r} has impossible attributes (residual {rms}, points {npts}, powers {powers})")
+    return PolynomialFit(name, powers, coef, cov, rms, rng, npts, str(g.attrs["units"]))
+
+
 def read_potentials(path) -> Calibration:
     """Read and validate a potentials file; PotentialsFileError saying why it is refused."""
-    import h5py
-
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such potentials file")
@@ -220,25 +246,7 @@ def read_potentials(path) -> Calibration:
             for name in FUNCTION_NAMES:
                 if name not in fh["fits"]:
                     _fail(path, f"fit {name!r} is missing")
-                g = fh["fits"][name]
-                try:
-                    powers = tuple(int(k) for k in g["powers"][()])
-                    coef = np.asarray(g["coefficients"][()], dtype=float)
-                    cov = np.asarray(g["covariance"][()], dtype=float)
-                except (KeyError, OSError) as exc:
-                    _fail(path, f"fit {name!r} is damaged ({exc})")
-                if coef.shape != (len(powers),) or cov.shape != (len(powers), len(powers)):
-                    _fail(path, f"fit {name!r} has inconsistent shapes")
-                if not (np.all(np.isfinite(coef)) and np.all(np.isfinite(cov))):
-                    _fail(path, f"fit {name!r} holds non-finite numbers")
-                rng = tuple(float(v) for v in np.ravel(g.attrs["alpha13_range"]))
-                rms, npts = float(g.attrs["rms_residual"]), int(g.attrs["n_points"])
-                if len(rng) != 2 or not (math.isfinite(rng[0]) and math.isfinite(rng[1]) and -1 < rng[0] < rng[1] < 1):
-                    _fail(path, f"fit {name!r} has an alpha13 range {rng} (finite lo < hi within (-1, 1) required)")
-                if not (math.isfinite(rms) and rms >= 0) or npts < 0 or len(set(powers)) != len(powers) \
-                        or min(powers, default=0) < 0 or max(powers, default=0) > 8:
-                    _fail(path, f"fit {name!r} has impossible attributes (residual {rms}, points {npts}, powers {powers})")
-                fits[name] = PolynomialFit(name, powers, coef, cov, rms, rng, npts, str(g.attrs["units"]))
+                fits[name] = _read_fit(path, fh["fits"][name], name)
             equilibria, units = {}, {}
             if "equilibria" in fh:
                 for fam, tg in fh["equilibria"].items():
@@ -287,7 +295,3 @@ def read_potentials(path) -> Calibration:
 def coefficient_set_from_file(path) -> CoefficientSet:
     """Read ``path`` and return its coefficient set (what the dynamics needs)."""
     return read_potentials(path).coefficient_set()
-
-
-__all__ = ["Calibration", "PotentialsFileError", "read_potentials", "write_potentials",
-           "coefficient_set_from_file", "DEFAULT_POWERS", "UNITS", "SCHEMA", "SCHEMA_VERSION"]

@@ -1,7 +1,7 @@
 """Where sweep points are computed: on this machine's cores, or on a Dask cluster
 (issue 6, item 4).
 
-Both executors offer the same two generators, used by :func:`pipeline.sweep_store.run_sweep`:
+Both executors offer the same two generators, used by :func:`pipeline.sweeps.store.run_sweep`:
 
 - ``points(models, accuracy, y0, extensions)``: classify independent points (y0 an (n, 3)
   array of initial states); yields (indices into ``models``, flat SweepResult);
@@ -26,7 +26,12 @@ keyed by the code hash of the submitting process only).
 """
 from __future__ import annotations
 
+import importlib.util
+
+import numba
 import numpy as np
+
+from reduced_model.sweeps import SweepResult, iter_continuation, iter_sweep, sweep
 
 
 class LocalExecutor:
@@ -40,13 +45,11 @@ class LocalExecutor:
         return "local"
 
     def points(self, models, accuracy, y0, extensions):
-        from reduced_model.sweeps import iter_sweep
         for chunk in iter_sweep(models, accuracy, y0, workers=self.workers,
                                 chunk_size=self.chunk_size, extensions=extensions):
             yield chunk.indices, chunk.result
 
     def rows(self, model_rows, accuracy, y0_rows, extensions):
-        from reduced_model.sweeps import iter_continuation
         for chunk in iter_continuation(model_rows, accuracy, y0_rows, workers=self.workers,
                                        chunk_size=self.chunk_size, extensions=extensions):
             yield chunk.indices, chunk.result
@@ -55,14 +58,12 @@ class LocalExecutor:
 # --- tasks run on the Dask workers (module-level: they are pickled by reference) -------
 def classify_batch(models, accuracy, y0, extensions, threads):
     """One Dask task: classify a batch of independent points; returns a flat SweepResult."""
-    from reduced_model.sweeps import sweep
     return sweep(models, accuracy, y0, workers=_threads(threads), extensions=extensions)
 
 
 def continue_rows(model_rows, accuracy, y0_rows, extensions, threads):
     """One Dask task: a batch of whole continuation rows; returns a flat SweepResult over
     rows × steps (row-major)."""
-    from reduced_model.sweeps import SweepResult, iter_continuation
     n_rows, n_steps = len(model_rows), len(model_rows[0])
     out = SweepResult.empty((n_rows * n_steps,))
     for chunk in iter_continuation(model_rows, accuracy, y0_rows, workers=_threads(threads),
@@ -72,7 +73,6 @@ def continue_rows(model_rows, accuracy, y0_rows, extensions, threads):
 
 
 def _threads(threads):
-    import numba
     return max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS))
 
 
@@ -84,7 +84,6 @@ class DaskExecutor:
 
     def __init__(self, address: str | None = None, batch_size: int = 256,
                  threads_per_task: int = 1, client=None, connect_timeout: float = 20.0):
-        import importlib.util
         if importlib.util.find_spec("distributed") is None:  # the optional extra
             raise ValueError("scheduler: a Dask scheduler was named but dask.distributed is not "
                              "installed: pip install 'rbcshear[distributed]'")
@@ -106,7 +105,7 @@ class DaskExecutor:
 
     def client(self):
         if self._client is None:
-            from distributed import Client
+            from distributed import Client  # lazy: an optional extra (see find_spec above)
             try:
                 self._client = Client(self.address, timeout=self.connect_timeout)
             except (OSError, TimeoutError, ValueError) as exc:
@@ -123,7 +122,7 @@ class DaskExecutor:
 
     def _run(self, tasks):
         """Submit (fn, indices, args) tasks; yield (indices, result) as each finishes."""
-        from distributed import as_completed
+        from distributed import as_completed  # lazy: an optional extra
         client = self.client()
         futures = {}
         for fn, idx, args in tasks:

@@ -19,14 +19,16 @@ import math
 
 import numpy as np
 
+from reduced_model.potentials import barrier
+
+__all__ = ["FORMS", "barrier_shape", "fit_one", "fit_barrier_shapes"]
+
 FORMS = ("F0", "F4", "Fa")
 
 
 def barrier_shape(name, phi, r=1.0):
     """Unit-height profile s(φ) (array like φ, rad) of form ``name`` (F0, F4, Fa); r = a1/a2
     (scalar or array like φ; only Fa uses it)."""
-    from reduced_model.potentials import barrier
-
     if name not in FORMS:
         raise ValueError(f"form={name!r}: accepted {', '.join(FORMS)}")
     return barrier(name, np.asarray(phi, dtype=float), r)[0]

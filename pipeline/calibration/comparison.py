@@ -15,10 +15,14 @@ Everything is dimensionless (γ̇* = γ̇τ, τ = η0 R0/μ; η_in* = η_in/η0;
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
-from reduced_model.coefficients import FIXED_FITS, FUNCTION_NAMES, CoefficientSet
+from reduced_model.coefficients import FIXED_FITS, FUNCTION_NAMES, CoefficientSet, Polynomial
+
+__all__ = ["DEFAULT_SHEAR_RATES", "finite_or_none", "coefficient_table", "compare", "ratios",
+           "F2_construction_sets", "F2_construction_transitions"]
 
 #: shear rates (γ̇*) at which the TT frequency and swinging are compared by default
 DEFAULT_SHEAR_RATES = (0.05, 0.1, 0.3, 1.0)
@@ -56,6 +60,27 @@ def _within(cs: CoefficientSet, lo, hi):
     return bool(a <= lo and hi <= b)
 
 
+def _point(g, c, cs: CoefficientSet) -> dict:
+    """One row of the frequency/swinging table: shear rate ``g``, the classification ``c`` of
+    its run with the set ``cs``."""
+    sw = c.swinging
+    point = {
+        "shear_rate": g, "regime": c.regime, "ratio": c.ratio,
+        "f_phi_per_gamma": finite_or_none(c.f_phi), "f_phi_per_tau": finite_or_none(c.f_phi_per_tau),
+        "f_phi_stderr": finite_or_none(c.f_phi_stderr),
+        "f_theta_per_gamma": finite_or_none(c.f_theta),
+        "theta_amplitude": finite_or_none(sw.get("theta_amplitude")),
+        "theta_mean": finite_or_none(sw.get("theta_mean")),
+        "alpha13_amplitude": finite_or_none(sw.get("alpha13_amplitude")),
+        "alpha13_mean": finite_or_none(sw.get("alpha13_mean")),
+        "alpha13_max": finite_or_none(sw.get("alpha13_max")),
+        "alpha13_min": finite_or_none(sw.get("alpha13_min")),
+        "T_tt": finite_or_none(sw.get("T_tt")),
+        "phi_rotations": int(c.phi_rotations), "status": c.status}
+    point["within_fitted_range"] = _within(cs, point["alpha13_min"], point["alpha13_max"])
+    return point
+
+
 def compare(coefficient_sets: dict, eta_in: float = 0.5, potential: str = "F0",
             shear_rates=DEFAULT_SHEAR_RATES, accuracy=None, tol: float = 1e-4, settings=None,
             progress=None) -> dict:
@@ -76,10 +101,12 @@ def compare(coefficient_sets: dict, eta_in: float = 0.5, potential: str = "F0",
     seconds}}. A set whose transition search fails keeps None there and the reason under
     'errors'.
     """
+    # lazy: pipeline.scenes.report imports finite_or_none from this module, and these
+    # dynamics modules at the top would make that import take 0.99 s instead of 0.46 s (measured)
     from reduced_model.models import DeformableModel, require_finite
-    from reduced_model.observables import classify
-    from reduced_model.searches import MapSettings, transition
-    from reduced_model.simulate import Accuracy
+    from reduced_model.observables import classify  # lazy, as above
+    from reduced_model.searches import MapSettings, transition  # lazy, as above
+    from reduced_model.simulate import Accuracy  # lazy, as above
 
     if not isinstance(coefficient_sets, dict) or not coefficient_sets:
         raise ValueError("coefficient_sets: a non-empty dict {name: CoefficientSet} is required")
@@ -117,23 +144,7 @@ def compare(coefficient_sets: dict, eta_in: float = 0.5, potential: str = "F0",
         for g in rates:
             if progress:
                 progress(f"{name}: gamma* = {g:g}")
-            c = classify(model.with_shear_rate(g), accuracy)
-            sw = c.swinging
-            points.append({
-                "shear_rate": g, "regime": c.regime, "ratio": c.ratio,
-                "f_phi_per_gamma": finite_or_none(c.f_phi), "f_phi_per_tau": finite_or_none(c.f_phi_per_tau),
-                "f_phi_stderr": finite_or_none(c.f_phi_stderr),
-                "f_theta_per_gamma": finite_or_none(c.f_theta),
-                "theta_amplitude": finite_or_none(sw.get("theta_amplitude")),
-                "theta_mean": finite_or_none(sw.get("theta_mean")),
-                "alpha13_amplitude": finite_or_none(sw.get("alpha13_amplitude")),
-                "alpha13_mean": finite_or_none(sw.get("alpha13_mean")),
-                "alpha13_max": finite_or_none(sw.get("alpha13_max")),
-                "alpha13_min": finite_or_none(sw.get("alpha13_min")),
-                "T_tt": finite_or_none(sw.get("T_tt")),
-                "phi_rotations": int(c.phi_rotations), "status": c.status})
-            points[-1]["within_fitted_range"] = _within(cs, points[-1]["alpha13_min"],
-                                                        points[-1]["alpha13_max"])
+            points.append(_point(g, classify(model.with_shear_rate(g), accuracy), cs))
         rec["points"] = points
         rec["extrapolated_shear_rates"] = [q["shear_rate"] for q in points
                                            if q["within_fitted_range"] is False]
@@ -155,10 +166,6 @@ def F2_construction_sets(calibration) -> dict:
     """One coefficient set per F2 construction stored in a calibration's summary
     (``F2_constructions``, spec 2.5: tangent, window, full), each with the calibration's
     F1, α12, f2, f3: {construction: CoefficientSet}. Empty for files without them."""
-    import dataclasses
-
-    from reduced_model.coefficients import Polynomial
-
     base = calibration.coefficient_set()
     lines = (calibration.parameters.get("summary", {}) or {}).get("F2_constructions", {}) or {}
     out = {}

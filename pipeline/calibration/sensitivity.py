@@ -19,8 +19,12 @@ from __future__ import annotations
 
 import time
 
-from pipeline.calibration import F2_CONSTRUCTIONS, PHI90_BRANCHES, calibrate
-from pipeline.comparison import F2_construction_transitions
+from pipeline.calibration.comparison import F2_construction_transitions
+from pipeline.calibration.options import F2_CONSTRUCTIONS, PHI90_BRANCHES
+from pipeline.calibration.protocol import calibrate
+
+__all__ = ["SENSITIVITY_DEFAULTS", "PRESET_BASE", "sensitivity_variants", "run_sensitivity",
+           "sensitivity_table"]
 
 #: the axes of the study and their default values
 SENSITIVITY_DEFAULTS = dict(
@@ -134,4 +138,5 @@ def sensitivity_table(result) -> list:
     return lines
 
 
-__all__ = ["SENSITIVITY_DEFAULTS", "PRESET_BASE", "sensitivity_variants", "run_sensitivity", "sensitivity_table"]
+__all__ = ["SENSITIVITY_DEFAULTS", "PRESET_BASE", "sensitivity_variants", "run_sensitivity",
+           "sensitivity_table"]

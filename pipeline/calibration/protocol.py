@@ -1,0 +1,504 @@
+"""The calibration protocol: :func:`calibrate` runs its stages on the membrane mesh (spec 2.4–2.5).
+
+:func:`calibrate` regenerates the reduced model's free energy (issue 4) and returns a
+:class:`~pipeline.calibration.potentials_file.Calibration` (write it with
+:func:`~pipeline.calibration.potentials_file.write_potentials`). Stages (each timed):
+
+1. ``rest_state`` — the relaxed rest state (spec 2.1) for the material parameters given.
+2. ``phi0_force`` — the φ = 0 family (spec 2.3) in force control: ±f on the x1-rim bead
+   contacts, 0 … ``phi0_forces_pN``, warm starts.
+3. ``phi0_compression`` — the φ = 0 family in displacement control below the rest
+   separation (compression), in steps of ``phi0_compression_step_um``, until a state
+   fails a check of spec 2.4 (thin axis no longer on x2, folds, …) or α13 falls below
+   ``phi0_min_alpha13``.
+4. ``phi90_zero_force`` — the quarter-turn start on the rest surface (spec 2.4) on the
+   branch ``phi90_branch`` (``symmetric``, the default: the mirror hold of the face
+   patches and the x3 rims on the x3 axis; ``free``: the tracer centroids alone, which
+   relaxes into a cup), relaxed with the pulled-patch separation held, then the force
+   lowered to zero in steps of ``phi90_descent_step_pN`` (see
+   :func:`mesh_sim.quarter_turn.quarter_turn_zero_force`); on the symmetric branch the
+   mirror-softening test (:func:`mesh_sim.quarter_turn.mirror_softening`); with
+   ``both_branches`` the other branch's zero-force state as well, reported beside it.
+5. ``phi90_force`` — force control from the zero-force state up, steps of
+   ``phi90_force_step_pN``, until α13 reaches ``phi90_max_alpha13`` (0.25, the rule that
+   ends the tension branch: a fold point moves with rounding, a stated α13 does not), the
+   force ``phi90_max_force_pN`` or the first state that fails a check (reported).
+6. ``phi90_displacement`` — displacement control on both sides of the zero-force state:
+   compression in steps of ``phi90_compression_step_um`` until the first state that fails a
+   check, and ``phi90_tension_offsets_um`` above it.
+7. ``analysis`` — free energies relative to rest in μR0², the energy-vs-work check along
+   every protocol path, effective forces ∂F/∂α13, the fits, the comparison with the fixed
+   fits.
+
+The analysis is :mod:`pipeline.calibration.analysis`, the fits :mod:`pipeline.calibration.fits`,
+the options and their checks :mod:`pipeline.calibration.options`. :func:`refit` redoes the
+fits from stored equilibria without mesh work.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import sys
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+import numpy as np
+from tqdm import tqdm
+
+from mesh_sim.mesh import MAX_VERTICES, MIN_VERTICES
+from mesh_sim.quarter_turn import mirror_softening, phi0_setup, quarter_turn_setup, quarter_turn_zero_force
+from mesh_sim.rest_state import build_rest_state
+from pipeline.calibration.analysis import (Family, analyse_family, path_reach, rows_of, worst_integral_check,
+                                           zero_crossing, zero_force_record)
+from pipeline.calibration.fits import calibration_fits, fit_rows, fit_summary, fixed_fit_barrier
+from pipeline.calibration.options import (CALIBRATION_CODE, COLUMN_UNITS, FAMILIES, PHI90_BRANCHES, PN_UM_TO_J,
+                                          ZERO_FORCE_TOL_PN, calibration_code_sha256, check_number,
+                                          checked_options, energy_unit_pNum, options_from, preset_arguments,
+                                          preset_record)
+from pipeline.calibration.potentials_file import Calibration, default_provenance
+from reduced_model.coefficients import FIXED_FITS
+
+__all__ = ["STAGES", "calibrate", "refit", "phi90_zero_force_state", "summary_of"]
+
+
+class _Progress:
+    """Stage progress: a tqdm bar on stderr when it is a terminal (progress=True), a
+    callable progress(stage_name, done, total), or nothing."""
+
+    def __init__(self, progress, total):
+        self.callback = progress if callable(progress) else None
+        self.bar = None
+        self.total = total
+        self.done = 0
+        if progress is True and sys.stderr.isatty():
+            self.bar = tqdm(total=total, desc="calibrate", file=sys.stderr, leave=False,
+                            bar_format="{desc}: {n}/{total} stages |{bar}| {elapsed} {postfix}")
+
+    def start(self, name):
+        if self.bar is not None:
+            self.bar.set_postfix_str(name)
+
+    def finish(self, name):
+        self.done += 1
+        if self.bar is not None:
+            self.bar.update(1)
+        if self.callback is not None:
+            self.callback(name, self.done, self.total)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
+STAGES = ("rest_state", "phi0_force", "phi0_compression", "phi90_zero_force", "phi90_force",
+          "phi90_displacement", "analysis")
+
+
+class _Timer:
+    """``with timer(stage):`` adds the stage's wall time (s) to ``seconds`` and reports it."""
+
+    def __init__(self, progress):
+        self.seconds = {}
+        self.progress = progress
+
+    @contextmanager
+    def __call__(self, name):
+        self.progress.start(name)
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
+            self.progress.finish(name)
+
+
+def _jsonable(v):
+    """``v`` with NumPy values as Python ones, tuples as lists, non-finite floats as None (JSON)."""
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist())
+    if isinstance(v, (np.bool_, bool)):
+        return bool(v)
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (np.floating, float)):
+        v = float(v)
+        return v if math.isfinite(v) else None
+    return v
+
+
+def refit(calibration: Calibration, **options) -> Calibration:
+    """The fits again from the equilibria stored in a calibration (or a potentials file
+    read back), without mesh work: other powers (``powers={'F2': (0, 1, 2)}``),
+    ``weighting``, ``F2_window``, ``f1_extrapolation``, ``f_grid_points``. Returns a new
+    Calibration with the new fits, the 'fitted' and 'F2_data_muR0sq' columns and the
+    fit-dependent summary updated, and the options recorded."""
+    allowed = {"powers", "weighting", "F2_window", "F2_construction", "f1_extrapolation", "f_grid_points",
+               "F1_relative_floor", "command", "scene"}
+    bad = sorted(set(options) - allowed)
+    if bad:
+        raise ValueError(f"refit: option {bad[0]!r} needs new equilibria (run calibrate); refit accepts "
+                         f"{', '.join(sorted(allowed))}")
+    opts = options_from(calibration, options)
+    eq = {fam: {k: np.array(v) for k, v in t.items()} for fam, t in calibration.equilibria.items()}
+    rows = {fam: [dict(r, fitted=False, F2_data_muR0sq=math.nan, f2_direct=math.nan, f3_direct=math.nan)
+                  for r in rows_of(eq[fam])] for fam in FAMILIES}
+    pick = lambda fam: sorted((r for r in rows[fam] if r["valid"] and not r["metastable"]),  # noqa: E731
+                              key=lambda r: r["alpha13"])
+    rows0, rows90 = pick("phi0"), pick("phi90")
+    z = (calibration.parameters.get("summary", {}) or {}).get("quarter_turn_zero_force", {}) or {}
+    fits, derived, lines = calibration_fits(rows0, rows90, opts, (z.get("alpha13"), z.get("energy_muR0sq")))
+    for fam in FAMILIES:
+        for key in ("fitted", "F2_data_muR0sq", "f2_direct", "f3_direct"):
+            dtype = eq[fam][key].dtype if key in eq[fam] else (bool if key == "fitted" else np.float64)
+            eq[fam][key] = np.array([r[key] for r in rows[fam]], dtype=dtype)
+    params = copy.deepcopy(calibration.parameters)
+    summary = dict(params.get("summary", {}) or {})
+    summary.update(_jsonable(fit_summary(fits, rows0, rows90, lines, opts["F2_construction"])))
+    zero = dict(summary.get("quarter_turn_zero_force", {}) or {})
+    zero["calibrated_min_F1_plus_F2"] = summary["calibrated_min_F1_plus_F2"]
+    summary["quarter_turn_zero_force"] = zero
+    summary["derived_factors_grid"] = {k: [float(v) for v in vals] for k, vals in derived.items()}
+    summary["refit"] = _jsonable({k: v for k, v in options.items() if k not in ("command", "scene")})
+    params["summary"] = summary
+    params["options"] = _jsonable({k: v for k, v in opts.items() if k not in ("command", "scene")})
+    params["powers"] = {k: list(v) for k, v in opts["powers"].items()}
+    prov = default_provenance(command=options.get("command") or
+                              f"pipeline.calibration.refit({calibration.source or 'calibration'}, {options})",
+                              scene=options.get("scene", ""))
+    prov["refit_of"] = dict(calibration.provenance or {})
+    prov["code_sha256"] = calibration_code_sha256()
+    prov["code_files"] = list(CALIBRATION_CODE)
+    return Calibration(fits=fits, alpha13_max=calibration.alpha13_max, equilibria=eq,
+                       equilibria_units=copy.deepcopy(calibration.equilibria_units), mesh=calibration.mesh,
+                       parameters=params, provenance=_jsonable(prov), source=calibration.source)
+
+
+def calibrate(n_vertices=None, shear_modulus=6.0, bending_rigidity=0.2, area=135.0, volume=94.0,
+              progress=True, preset=None, **options) -> Calibration:
+    """Regenerate F1, F2, α12, f2, f3 from the membrane mesh (spec 2.4–2.5).
+
+    n_vertices: mesh resolution (100 … 200 000; default 578, or the preset's);
+    shear_modulus μ (pN/μm, > 0); bending_rigidity κ (pN·μm, ≥ 0); area S (μm², > 0) and
+    volume V (μm³, 0 < V < 4πR0³/3); progress: True (tqdm bar on stderr if it is a
+    terminal), False, or a callable progress(stage, done, total). preset: None or an
+    accuracy preset of :mod:`mesh_sim.presets` ('fast', 'standard' = the defaults,
+    'precise'), which sets N, the minimizer tolerance and the stretch points; explicit
+    arguments override it, and the preset is recorded in the summary and the provenance.
+    options: see :data:`~pipeline.calibration.options.DEFAULT_OPTIONS` (protocols, fit powers, tolerances, the command
+    line for the provenance).
+
+    Returns a Calibration whose ``parameters['summary']`` holds the quarter-turn
+    zero-force state, the reach of every protocol, the energy-vs-work checks, the
+    comparison with the fixed fits and the timings by stage (s).
+    """
+    run = _checked_run(n_vertices, shear_modulus, bending_rigidity, area, volume, preset, options)
+    t_all = time.perf_counter()
+    prog = _Progress(progress, len(STAGES))
+    timer = _Timer(prog)
+    try:
+        with timer("rest_state"):
+            _rest_state(run)
+        run.p0 = phi0_setup(run.rest, **run.common)
+        with timer("phi0_force"):
+            _phi0_force(run)
+        with timer("phi0_compression"):
+            _phi0_compression(run)
+        with timer("phi90_zero_force"):
+            _phi90_zero_force(run)
+        with timer("phi90_force"):
+            _phi90_force(run)
+        with timer("phi90_displacement"):
+            _phi90_displacement(run)
+        with timer("analysis"):
+            _analysis(run)
+    finally:
+        prog.close()
+    timings = dict(timer.seconds)
+    timings["total"] = time.perf_counter() - t_all
+    return _calibration(run, timings)
+
+
+@dataclass
+class _Run:
+    """One calibration: its checked arguments, and what the stages have made so far (each
+    stage reads the fields of the ones before and sets its own)."""
+
+    n: int
+    mu: float
+    kappa: float
+    S: float
+    V: float
+    R0: float
+    v_max: float
+    opts: dict
+    unit: float                      # μR0² in pN·μm
+    preset: str | None
+    given: set                       # the arguments the caller gave (the preset's overrides)
+    model_params: dict               # of the energy model: mu, kappa, local_area (, k_local)
+    common: dict                     # of both families' setups: bead contact, tracers, tolerances
+    phi0: Family = field(default_factory=lambda: Family("phi0"))
+    phi90: Family = field(default_factory=lambda: Family("phi90"))
+    rest: object = None              # rest_state: the RestState and its free energy (pN·μm)
+    F_rest: float = math.nan
+    p0: object = None                # the φ = 0 setup
+    idx0: list = None                # phi0_force: its row indices and its zero-force state
+    zero0: object = None
+    p90: object = None               # phi90_zero_force: the quarter-turn setup, the descent's
+    idx90: list = None               # rows, its first (held) and last (zero-force) states, and
+    held: object = None              # the zero-force record of each branch
+    zero: object = None
+    branches: dict = None
+    tension: list = None             # phi90_force: its states
+    fits: dict = None                # analysis: the fits, the derived factors, the summary
+    derived: dict = None
+    summary: dict = None
+
+
+def _checked_run(n_vertices, shear_modulus, bending_rigidity, area, volume, preset, options):
+    """The arguments of :func:`calibrate` with the preset applied, checked (a ``ValueError``
+    naming the first bad one) before any mesh work."""
+    given = set(options) | ({"n_vertices"} if n_vertices is not None else set())
+    n_vertices, options = preset_arguments(preset, n_vertices, options)
+    n = int(check_number("n_vertices", n_vertices, MIN_VERTICES, MAX_VERTICES))
+    if n != n_vertices:
+        raise ValueError(f"n_vertices={n_vertices!r}: must be an integer between {MIN_VERTICES} and {MAX_VERTICES}")
+    mu = check_number("shear_modulus", shear_modulus, 0.0, lo_open=True, unit="pN/um")
+    kappa = check_number("bending_rigidity", bending_rigidity, 0.0, unit="pN*um")
+    S = check_number("area", area, 0.0, lo_open=True, unit="um^2")
+    R0 = math.sqrt(S / (4.0 * math.pi))
+    v_max = 4.0 * math.pi * R0 ** 3 / 3.0
+    V = check_number("volume", volume, 0.0, v_max * 0.999, lo_open=True, unit="um^3 (below the sphere's)")
+    opts = checked_options(options)
+    model_params = dict(mu=mu, kappa=kappa, local_area=bool(opts["local_area"]))
+    if opts["k_local"] is not None:
+        model_params["k_local"] = check_number("k_local", opts["k_local"], 0.0, unit="pN/um")
+    common = dict(contact_diameter_um=opts["contact_diameter_um"], tracer_stiffness=opts["tracer_stiffness"],
+                  force_tol_pN=opts["force_tol_pN"], round_anisotropy=opts["round_anisotropy"])
+    return _Run(n=n, mu=mu, kappa=kappa, S=S, V=V, R0=R0, v_max=v_max, opts=opts, unit=energy_unit_pNum(mu, S),
+                preset=preset, given=given, model_params=model_params, common=common)
+
+
+def _rest_state(run):
+    """Stage ``rest_state``: the relaxed rest state and its free energy (pN·μm)."""
+    run.rest = build_rest_state(run.n, seed=int(run.opts["seed"]), area_target=run.S, volume_target=run.V,
+                                n_relaxations=int(run.opts["n_relaxations"]),
+                                force_tol_pN=float(run.opts["force_tol_pN"]), **run.model_params)
+    run.F_rest = run.rest.model.terms(run.rest.vertices)["free_energy"]
+
+
+def _phi0_force(run):
+    """Stage ``phi0_force``: the φ = 0 family in force control, 0 … ``phi0_forces_pN``."""
+    forces = sorted(float(f) for f in run.opts["phi0_forces_pN"])
+    if not forces or forces[0] != 0.0:
+        forces = [0.0] + [f for f in forces if f > 0]
+    states = run.p0.force(forces, stop_when_invalid=True)
+    run.idx0 = run.phi0.add_path("phi0_force", states, run.unit, run.F_rest)
+    run.zero0 = states[0]
+
+
+def _phi0_compression(run):
+    """Stage ``phi0_compression``: the φ = 0 family in displacement control below the rest
+    separation, until a state fails a check or α13 falls below ``phi0_min_alpha13``."""
+    p0, opts = run.p0, run.opts
+    d_rest = p0.separation(run.zero0.x)
+    step = float(opts["phi0_compression_step_um"])
+    states, x = [], run.zero0.x
+    for k in range(1, int(opts["phi0_max_compression_um"] / step + 1e-9) + 1):
+        s = p0.displacement([d_rest - k * step], x)[0]
+        states.append(s)
+        if not s.ok or s.record["alpha13"] < opts["phi0_min_alpha13"]:
+            break
+        x = s.x
+    run.phi0.add_path("phi0_compression", states, run.unit, run.F_rest, ref=run.idx0[0])
+
+
+def _phi90_zero_force(run):
+    """Stage ``phi90_zero_force``: the quarter-turn start relaxed and its force lowered to
+    zero on ``phi90_branch``; the mirror-softening test; with ``both_branches`` the other
+    branch's zero-force state as well."""
+    opts, branch = run.opts, run.opts["phi90_branch"]
+    run.p90, descent = phi90_zero_force_state(run.rest, opts, run.common, branch)
+    run.idx90 = run.phi90.add_path("phi90_descent", descent, run.unit, run.F_rest)
+    run.held, run.zero = descent[0], descent[-1]
+    run.branches = {branch: zero_force_record(run.p90, run.zero, run.F_rest, run.unit)}
+    if opts["mirror_softening"] and branch == "symmetric" and run.zero.ok:
+        run.branches[branch]["mirror_softening"] = mirror_softening(run.p90, run.zero, unit_pNum=run.unit)
+    if opts["both_branches"]:
+        other = PHI90_BRANCHES[1 - PHI90_BRANCHES.index(branch)]
+        p_o, d_o = phi90_zero_force_state(run.rest, opts, run.common, other)
+        run.branches[other] = zero_force_record(p_o, d_o[-1], run.F_rest, run.unit)
+
+
+def _phi90_force(run):
+    """Stage ``phi90_force``: force control from the zero-force state up, until α13 reaches
+    ``phi90_max_alpha13``, the force ``phi90_max_force_pN`` or a state fails a check."""
+    # from the (settled) zero-force state, so that the force-control branch is the
+    # lowest one even where the descent ran on a metastable branch (N = 2500)
+    zero = run.zero
+    f_zero = float(zero.record["force_pN"])
+    fstep = float(run.opts["phi90_force_step_pN"])
+    first = math.floor(max(f_zero, 0.0) / fstep + 1.0) * fstep
+    # finer steps first: the body is soft near zero force (d grows by ~1.3 μm over the
+    # first 2.5 pN at N = 578), and the work integral needs them
+    fine = [f for f in np.arange(0.5, first - 1e-9, 0.5) if f > f_zero]
+    forces = fine + list(np.arange(first, float(run.opts["phi90_max_force_pN"]) + 1e-9, fstep))
+    # the tension branch ends where the protocol says (a stated α13), not where a
+    # fold happens to come: a fold point moves with the last bits of a sum
+    run.tension = run.p90.force(forces, zero.x, f_zero, max_substep_pN=fstep, stop_when_invalid=True,
+                                max_alpha13=float(run.opts["phi90_max_alpha13"])) if forces else []
+    run.phi90.add_path("phi90_force", run.tension, run.unit, run.F_rest, ref=run.idx90[-1])
+
+
+def _phi90_displacement(run):
+    """Stage ``phi90_displacement``: displacement control on both sides of the zero-force
+    state (compression until a state fails a check; ``phi90_tension_offsets_um`` above)."""
+    p90, zero, opts = run.p90, run.zero, run.opts
+    d0 = p90.separation(zero.x)
+    cstep = float(opts["phi90_compression_step_um"])
+    ncomp = int(float(opts["phi90_max_compression_um"]) / cstep + 1e-9)
+    comp = p90.displacement([d0 - k * cstep for k in range(1, ncomp + 1)], zero.x,
+                            max_substep_um=cstep, stop_when_invalid=True) if ncomp else []
+    run.phi90.add_path("phi90_compression", comp, run.unit, run.F_rest, ref=run.idx90[-1])
+    offs = sorted(float(o) for o in opts["phi90_tension_offsets_um"] if o > 0)
+    tens = p90.displacement([d0 + o for o in offs], zero.x, max_substep_um=0.1,
+                            stop_when_invalid=True) if offs else []
+    run.phi90.add_path("phi90_tension", tens, run.unit, run.F_rest, ref=run.idx90[-1])
+
+
+def _analysis(run):
+    """Stage ``analysis``: both families analysed (:func:`~pipeline.calibration.analysis.analyse_family`),
+    the fits (:func:`~pipeline.calibration.fits.calibration_fits`) and the summary."""
+    opts, unit = run.opts, run.unit
+    _, snaps0, int0 = analyse_family(run.phi0, unit, opts)
+    _, snaps90, int90 = analyse_family(run.phi90, unit, opts)
+    rows0, rows90 = fit_rows(run.phi0), fit_rows(run.phi90)
+    zrow = run.phi90.rows[run.idx90[-1]]
+    run.fits, run.derived, lines = calibration_fits(rows0, rows90, opts, (zrow["alpha13"], zrow["energy_muR0sq"]))
+    fsum = fit_summary(run.fits, rows0, rows90, lines, opts["F2_construction"])
+    if "tangent" in fsum["F2_constructions"]:
+        # the tangent construction assumes ∂F(α13, π/2)/∂α13 = 0 at its state: say so
+        # when the protocol could not bring the force to zero (it keeps the state)
+        f_res = abs(float(zrow["force_pN"]))
+        fsum["F2_constructions"]["tangent"].update(
+            zero_force_residual_pN=f_res, at_zero_force=f_res <= ZERO_FORCE_TOL_PN)
+    run.summary = _summary(run, zrow, fsum, {"phi0": snaps0, "phi90": snaps90}, {"phi0": int0, "phi90": int90})
+    run.summary.update(fsum)
+    worst = worst_integral_check(int0 + int90)
+    if worst is not None:
+        run.summary["integral_check_worst"] = worst
+
+
+def _summary(run, zrow, fsum, snaps, integral_checks):
+    """The summary of a calibration but for its fits: rest state, patches, the quarter-turn
+    states, how far every protocol went, snaps, energy-vs-work checks, counts, the preset."""
+    phi0, phi90, p90, held, unit = run.phi0, run.phi90, run.p90, run.held, run.unit
+    hold = [r["max_holding_force_pN"] for r in phi90.rows if r["valid"]]
+    return {
+        "energy_unit_pNum": unit, "energy_unit_J": unit * PN_UM_TO_J, "R0_um": run.R0,
+        "rest": dict(free_energy_pNum=run.F_rest, **{k: _jsonable(v) for k, v in run.rest.quality().items()
+                                                     if isinstance(v, (int, float, bool, np.floating, np.integer))}),
+        "quarter_turn_start": p90.start.summary(),
+        "patches": dict(phi0_pulled=[int(len(p)) for p in run.p0.pulled], **p90.patches.sizes()),
+        "quarter_turn_held": dict(separation_um=held.record["separation_um"],
+                                  force_pN=held.record["force_pN"], alpha13=held.record["alpha13"],
+                                  energy_muR0sq=phi90.rows[run.idx90[0]]["energy_muR0sq"]),
+        "quarter_turn_zero_force": _zero_force_summary(run, zrow, fsum),
+        "phi90_branch": run.opts["phi90_branch"],
+        "phi90_branches": run.branches,
+        "phi90_tension_stop": dict(rule=(run.tension[-1].record.get("stopped_by") if run.tension else None),
+                                   max_alpha13=float(run.opts["phi90_max_alpha13"]),
+                                   max_force_pN=float(run.opts["phi90_max_force_pN"])),
+        "displacement_zero_crossing": zero_crossing(phi90, ("phi90_compression", "phi90_tension")),
+        "holding_forces_pN": dict(max=float(max(hold)) if hold else math.nan,
+                                  median=float(np.median(hold)) if hold else math.nan),
+        "reach": {"phi0": path_reach(phi0, ("phi0_force",), "up") | path_reach(phi0, ("phi0_compression",), "down"),
+                  "phi90": path_reach(phi90, ("phi90_force", "phi90_tension"), "up")
+                  | path_reach(phi90, ("phi90_compression", "phi90_descent"), "down")},
+        "snaps": snaps,
+        "integral_checks": integral_checks,
+        "n_states": {"phi0": len(phi0.rows), "phi90": len(phi90.rows)},
+        "n_metastable": {"phi0": int(sum(r["metastable"] for r in phi0.rows)),
+                         "phi90": int(sum(r["metastable"] for r in phi90.rows))},
+        "paths": {"phi0": [p["name"] for p in phi0.paths], "phi90": [p["name"] for p in phi90.paths]},
+        "local_area_term": bool(run.opts["local_area"]),
+        "preset": preset_record(run.preset, run.given),
+    }
+
+
+def _zero_force_summary(run, zrow, fsum):
+    """The zero-force quarter-turn state of the summary: its row, how it was reached, its
+    holding forces, and the minimum of F1 + F2 of the fixed fits and of the calibrated set."""
+    zero, held = run.zero, run.held
+    fixed_a, fixed_F = fixed_fit_barrier(FIXED_FITS)
+    return dict(
+        alpha13=zrow["alpha13"], alpha12=zrow["alpha12"], energy_J=zrow["energy_J"],
+        energy_muR0sq=zrow["energy_muR0sq"], energy_pNum=zrow["energy_muR0sq"] * run.unit,
+        L1_um=zrow["L1_um"], L2_um=zrow["L2_um"], L3_um=zrow["L3_um"],
+        separation_um=zrow["separation_um"], valid=zrow["valid"], reasons=zrow["reasons"],
+        thin_axis=zrow["thin_axis_class"], section_anisotropy=zrow["section_anisotropy"],
+        material_phase_rad=zrow["material_phase_rad"],
+        max_holding_force_pN=zrow["max_holding_force_pN"],
+        force_pN=zrow["force_pN"],
+        method=zero.record.get("zero_force_method", ""),
+        failed_attempt=zero.record.get("zero_force_failed_attempt"),
+        held_fraction=held.record.get("held_fraction"),
+        holding_forces=[{k: it[k] for k in ("name", "holding_force_norm_pN", "residual_um")}
+                        for it in zero.record["constraints"] if "holding_force_norm_pN" in it],
+        fixed_fits_min_F1_plus_F2=dict(alpha13=fixed_a, energy_muR0sq=fixed_F),
+        calibrated_min_F1_plus_F2=fsum["calibrated_min_F1_plus_F2"],
+        ratio_to_fixed_fits=zrow["energy_muR0sq"] / fixed_F,
+        asymmetry=zrow["asymmetry"], cup=zrow["cup"], branch=run.opts["phi90_branch"])
+
+
+def _calibration(run, timings):
+    """The :class:`~pipeline.calibration.potentials_file.Calibration` of a finished run: fits,
+    equilibria (the stored columns), rest mesh, parameters with the summary, provenance."""
+    n, mu, kappa, S, V = run.n, run.mu, run.kappa, run.S, run.V
+    summary, opts, rest = run.summary, run.opts, run.rest
+    summary["timings_s"] = timings
+    summary["derived_factors_grid"] = {k: [float(v) for v in vals] for k, vals in run.derived.items()}
+    generator = dict(rest.generator)
+    generator.update(function="mesh_sim.rest_state.build_rest_state", area_target=S, volume_target=V,
+                     **{k: v for k, v in run.model_params.items()})
+    mesh = dict(vertices=np.array(rest.vertices), faces=np.array(rest.faces, dtype=np.int64),
+                r0=np.array(rest.model.r0), generator=_jsonable(generator))
+    parameters = dict(
+        n_vertices=n, shear_modulus_pN_per_um=mu, bending_rigidity_pNum=kappa, area_um2=S, volume_um3=V,
+        reduced_volume=V / run.v_max, model=_jsonable(rest.model.parameters()),
+        options=_jsonable({k: v for k, v in opts.items() if k not in ("command", "scene")}),
+        powers={k: list(v) for k, v in opts["powers"].items()},
+        alpha13_max=FIXED_FITS.alpha13_max,
+        summary=_jsonable(summary),
+    )
+    units = {fam: dict(COLUMN_UNITS) for fam in FAMILIES}
+    equilibria = {"phi0": run.phi0.columns(), "phi90": run.phi90.columns()}
+    preset = run.preset
+    command = opts["command"] or (f"pipeline.calibration.calibrate(n_vertices={n}, shear_modulus={mu:g}, "
+                                  f"bending_rigidity={kappa:g}, area={S:g}, volume={V:g}"
+                                  + (f", preset={preset!r})" if preset else ")"))
+    provenance = default_provenance(command=command, scene=opts["scene"])
+    provenance["preset"] = preset or ""
+    provenance["code_sha256"] = calibration_code_sha256()
+    provenance["code_files"] = list(CALIBRATION_CODE)
+    return Calibration(fits=run.fits, alpha13_max=FIXED_FITS.alpha13_max, equilibria=equilibria,
+                       equilibria_units=units, mesh=mesh, parameters=parameters,
+                       provenance=provenance, source=f"calibration N={n}")
+
+
+def phi90_zero_force_state(rest, opts, common, branch):
+    """The quarter-turn setup of one branch ('symmetric' or 'free', spec 2.4) and the path
+    to its zero-force state (:func:`mesh_sim.quarter_turn.quarter_turn_zero_force`; the
+    last state is the zero-force one)."""
+    p90 = quarter_turn_setup(rest, hold_x3_rim=opts["hold_x3_rim"], branch=branch,
+                             mirror_stiffness=opts["mirror_stiffness"], **common)
+    return p90, quarter_turn_zero_force(p90, opts["phi90_descent_step_pN"])
+
+
+def summary_of(calibration: Calibration) -> dict:
+    """The summary dict stored by :func:`calibrate` (empty for files without one)."""
+    return dict(calibration.parameters.get("summary", {}) or {})

@@ -1,0 +1,104 @@
+"""Predictions in the experiment's own terms: threshold shear stresses over the medium's
+viscosity, and tank-treading frequency and inclination over the shear rate.
+
+- :func:`threshold_stresses`: for each outer viscosity η0 (mPa·s) the transitions γ̇*_tb
+  (the largest γ̇* of tumbling) and γ̇*_tt (the smallest of tank-treading) of the cell at
+  η_in* = η_in/η0, as shear rates γ̇ = γ̇*/τ (s⁻¹) and threshold stresses τ = η0 γ̇ = γ̇* μ/R0
+  (Pa).
+- :func:`tank_treading`: at η0 and each shear rate γ̇ (s⁻¹) the settled state's tank-treading
+  frequency f/γ̇ in **revolutions of a material point per unit strain** and the mean
+  inclination ⟨θ⟩ with its swinging amplitude (degrees). The reduced model counts
+  rotations as changes of π of the membrane phase φ (spec 1.4, "half-turns"), so a full
+  revolution of a material point is two of them: f/γ̇ = f_φ/2. A sphere's material points
+  turn at γ̇/2 rad per second: f/γ̇ = 1/(4π) ≈ 0.0796.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pipeline.experiments.cell import CellParameters
+from reduced_model.coefficients import CoefficientSet
+from reduced_model.searches import MapSettings, transitions
+from reduced_model.simulate import Accuracy
+from reduced_model.sweeps import REGIME_NAMES, sweep
+
+#: JSON keys of :func:`threshold_stresses` (an interface: scripts read them)
+THRESHOLD_KEYS = ("outer_viscosity_mpas", "tau_tb_Pa", "tau_tt_Pa", "shear_rate_tb_per_s",
+                  "shear_rate_tt_per_s")
+
+
+def _finite(v):
+    return float(v) if v is not None and math.isfinite(v) else None
+
+
+def threshold_stresses(coefficients: CoefficientSet, outer_viscosities_mpas, cell: CellParameters = CellParameters(),
+                       potential: str = "F0", tol: float = 1e-5, settings: MapSettings = MapSettings(),
+                       progress=None) -> dict:
+    """τ_tb, τ_tt (Pa) and γ̇_tb, γ̇_tt (s⁻¹) at each η0 (mPa·s), with γ̇*_tb, γ̇*_tt, η_in*
+    and, where a search found no transition, its reason (``missing``: {index: {kind: why}}).
+
+    Lists, one entry per η0, None where not found. ``progress(i, n)`` after each η0."""
+    etas = [float(e) for e in outer_viscosities_mpas]
+    out = {k: [] for k in THRESHOLD_KEYS}
+    out.update(reduced_shear_rate_tb=[], reduced_shear_rate_tt=[], reduced_inner_viscosity=[],
+               uncertainty_tb=[], uncertainty_tt=[])
+    missing = {}
+    stress = cell.stress_unit_pa()
+    for i, eta0 in enumerate(etas):
+        model = cell.model(coefficients, eta0, potential=potential)
+        found = transitions(model, tol, settings)
+        out["outer_viscosity_mpas"].append(eta0)
+        out["reduced_inner_viscosity"].append(model.eta_in)
+        tau_unit = cell.time_unit_s(eta0)
+        for kind in ("tb", "tt"):
+            t = found.get(kind.upper())
+            g = t.shear_rate if t is not None else None
+            out[f"reduced_shear_rate_{kind}"].append(_finite(g))
+            out[f"shear_rate_{kind}_per_s"].append(_finite(g / tau_unit) if g is not None else None)
+            out[f"tau_{kind}_Pa"].append(_finite(g * stress) if g is not None else None)
+            out[f"uncertainty_{kind}"].append(_finite(t.uncertainty) if t is not None else None)
+        if "missing" in found:
+            missing[i] = found["missing"]
+        if progress is not None:
+            progress(i + 1, len(etas))
+    out["missing"] = missing
+    out["units"] = {"outer_viscosity_mpas": "mPa·s", "tau_tb_Pa": "Pa", "tau_tt_Pa": "Pa",
+                    "shear_rate_tb_per_s": "1/s", "shear_rate_tt_per_s": "1/s",
+                    "reduced_shear_rate_tb": "γ̇* (reduced)", "uncertainty_tb": "γ̇* (reduced)"}
+    out["cell"] = cell.__dict__.copy()
+    out["stress_unit_Pa"] = stress
+    return out
+
+
+def tank_treading(coefficients: CoefficientSet, outer_viscosity_mpas: float, shear_rates_per_s,
+                  cell: CellParameters = CellParameters(), potential: str = "F0",
+                  accuracy: Accuracy = Accuracy(), workers: int | None = None, extensions: int = 3) -> dict:
+    """The settled state at each shear rate γ̇ (s⁻¹) in a medium of viscosity η0 (mPa·s):
+    regime, f/γ̇ (revolutions of a material point per unit strain = f_φ/2), ⟨θ⟩ and the
+    peak-to-peak swinging amplitude of θ (degrees). Values are NaN where the cell does not
+    tank-tread (regime other than TT). Runs the points in parallel (numba threads)."""
+    rates = np.asarray(shear_rates_per_s, dtype=float).ravel()
+    models = [cell.model(coefficients, outer_viscosity_mpas, cell.reduced_shear_rate(g, outer_viscosity_mpas),
+                         potential) for g in rates]
+    return tank_treading_of_models(models, rates, accuracy, workers, extensions)
+
+
+def tank_treading_of_models(models: list, rates: np.ndarray, accuracy: Accuracy = Accuracy(),
+                            workers: int | None = None, extensions: int = 3) -> dict:
+    """:func:`tank_treading` for given models (one per shear rate ``rates``, s⁻¹)."""
+    res = sweep(models, accuracy, workers=workers, extensions=extensions)
+    regime = [REGIME_NAMES.get(int(c), "failed") for c in res.regime]
+    tt = np.array([r == "TT" for r in regime])
+    f = np.where(tt, 0.5 * np.abs(res.f_phi), np.nan)
+    theta = np.where(tt, np.degrees(res.swinging["theta_mean"]), np.nan)
+    amp = np.where(tt, np.degrees(res.swinging["theta_amplitude"]), np.nan)
+    return {"shear_rate_per_s": rates.tolist(), "reduced_shear_rate": [m.shear_rate for m in models],
+            "regime": regime, "f_over_shear_rate": f.tolist(), "theta_mean_deg": theta.tolist(),
+            "theta_amplitude_deg": amp.tolist(),
+            "units": {"shear_rate_per_s": "1/s", "f_over_shear_rate": "revolutions per unit strain",
+                      "theta_mean_deg": "deg", "theta_amplitude_deg": "deg (peak to peak)"}}
+
+
+__all__ = ["threshold_stresses", "tank_treading", "tank_treading_of_models", "THRESHOLD_KEYS"]

@@ -1,0 +1,229 @@
+"""The figures of a sweep: the frequency staircase, the rotation number, swinging,
+tumbling and phase-lag statistics against the transitions, continuation branches, and
+regime maps with their values."""
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.colors import ListedColormap
+from matplotlib.patches import Patch
+
+from pipeline.calibration.comparison import finite_or_none as _finite
+from pipeline.scenes.figure_style import (REGIME_COLORS, axis_label, is_log_spaced, pyplot, regime_scatter,
+                                          save_scene_figure, theta_fraction, wrap_angle)
+from pipeline.scenes.report import regime_labels
+
+
+def fig_staircase_frequencies(ctx, folder, written, sweeps):
+    plt = pyplot()
+    any_tree = next(iter(sweeps.values()))
+    has_hz = np.isfinite(np.asarray(any_tree.get("f_phi_hz", [np.nan]), dtype=float)).any()
+    fig, axes = plt.subplots(3 if has_hz else 2, 1, figsize=(7, 7.5 if has_hz else 5.5), sharex=True)
+    for n, t in sweeps.items():
+        x = np.asarray(t["coords"][t["axes"][0]], dtype=float)
+        tag = "" if len(sweeps) == 1 else f" ({n.replace('sweep_', '')})"
+        style = "--" if n.endswith("down") else "-"
+        axes[0].plot(x, t["f_theta"], style, lw=1, label=r"$f_\theta/\dot\gamma$" + tag)
+        axes[0].plot(x, t["f_phi"], style, lw=1, label=r"$f_\phi/\dot\gamma$" + tag)
+        labels = regime_labels(t).ravel()
+        regime_scatter(axes[1], x, theta_fraction(t).ravel(), labels, annotate=len(sweeps) == 1)
+        if has_hz:
+            axes[2].plot(x, t["f_theta_hz"], style, lw=1, label=r"$f_\theta$ (Hz)" + tag)
+            axes[2].plot(x, t["f_phi_hz"], style, lw=1, label=r"$f_\phi$ (Hz)" + tag)
+    axes[0].set_ylabel("rotations per unit $\\dot\\gamma t$")
+    axes[0].legend(fontsize=8)
+    axes[1].set_ylabel(r"$f_\theta/(f_\theta+f_\phi)$")
+    handles, labs = axes[1].get_legend_handles_labels()
+    uniq = dict(zip(labs, handles))
+    axes[1].legend(uniq.values(), uniq.keys(), fontsize=7, ncol=4)
+    if has_hz:
+        axes[2].set_ylabel("rotations per second (Hz)")
+        axes[2].legend(fontsize=8)
+    for ax in axes:
+        if is_log_spaced(any_tree):
+            ax.set_xscale("log")
+    axes[-1].set_xlabel(axis_label(any_tree))
+    axes[0].set_title(ctx.scene.summary or ctx.scene.name, fontsize=9)
+    fig.tight_layout()
+    save_scene_figure(ctx, fig, folder, "frequencies", written)
+
+
+def fig_rotation_number(ctx, folder, written, sweeps):
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for n, t in sweeps.items():
+        x = np.asarray(t["coords"][t["axes"][0]], dtype=float)
+        regime_scatter(ax, x, theta_fraction(t).ravel(), regime_labels(t).ravel(), annotate=len(sweeps) == 1)
+    t = next(iter(sweeps.values()))
+    if is_log_spaced(t):
+        ax.set_xscale("log")
+    ax.set_xlabel(axis_label(t))
+    ax.set_ylabel(r"$f_\theta/(f_\theta+f_\phi)$ (0: TT, 1: TB, p/(p+q): p:q locked)")
+    handles, labs = ax.get_legend_handles_labels()
+    uniq = dict(zip(labs, handles))
+    ax.legend(uniq.values(), uniq.keys(), fontsize=7, ncol=4)
+    ax.set_title("Devil's staircase: plateaus are locked p:q states", fontsize=9)
+    fig.tight_layout()
+    save_scene_figure(ctx, fig, folder, "rotation_number", written)
+
+
+def _transition_value(ctx, kind):
+    t = ctx.results.get("transitions")
+    if t is None:
+        return None
+    return _finite(np.atleast_1d(t[f"shear_rate_{kind}"])[0])
+
+
+def fig_swinging(ctx, folder, written, t):
+    plt = pyplot()
+    g_tt = _transition_value(ctx, "tt")
+    gstar = np.asarray(t["shear_rate"], dtype=float).ravel()
+    tt = regime_labels(t).ravel() == "TT"
+    s = t["swinging"]
+    fig, axes = plt.subplots(2, 2, figsize=(9, 6.5))
+    xs = gstar / g_tt if g_tt else gstar
+    for ax, key, title, log in ((axes[0, 0], "theta_mean", r"$\langle\theta\rangle$ (rad, mod π)", False),
+                                (axes[0, 1], "theta_amplitude", r"$\theta$ peak-to-peak (rad)", True),
+                                (axes[1, 0], "alpha13_mean", r"$\langle\alpha_{13}\rangle$", False),
+                                (axes[1, 1], "alpha13_amplitude", r"$\alpha_{13}$ peak-to-peak", True)):
+        y = np.asarray(s[key], dtype=float).ravel()
+        ax.plot(xs[tt], (wrap_angle(y) if key == "theta_mean" else y)[tt], ".-")
+        ax.set_xscale("log")
+        if log:
+            ax.set_yscale("log")
+        ax.set_ylabel(title)
+        ax.set_xlabel(r"$\dot\gamma^*/\dot\gamma^*_{tt}$" if g_tt else r"$\dot\gamma^*$")
+    fig.suptitle(f"tank-treading: swinging (γ̇*_tt = {g_tt:.5g})" if g_tt else "tank-treading: swinging",
+                 fontsize=10)
+    fig.tight_layout()
+    save_scene_figure(ctx, fig, folder, "swinging", written)
+
+
+def fig_tumbling(ctx, folder, written, t):
+    plt = pyplot()
+    g_tb = _transition_value(ctx, "tb")
+    gstar = np.asarray(t["shear_rate"], dtype=float).ravel()
+    tb = regime_labels(t).ravel() == "TB"
+    s = t["swinging"]
+    xs = gstar / g_tb if g_tb else gstar
+    fig, axes = plt.subplots(2, 2, figsize=(9, 6.5))
+    panels = ((axes[0, 0], np.asarray(t["f_theta"]).ravel(), r"$f_\theta/\dot\gamma$ (tumbling)"),
+              (axes[0, 1], wrap_angle(np.asarray(s["phi_mean"]).ravel()), r"$\langle\phi\rangle$ (rad, mod π)"),
+              (axes[1, 0], np.asarray(s["phi_amplitude"]).ravel(), r"$\phi$ peak-to-peak (rad)"),
+              (axes[1, 1], np.asarray(s["alpha13_amplitude"]).ravel(), r"$\alpha_{13}$ peak-to-peak"))
+    for ax, y, title in panels:
+        ax.plot(xs[tb], y[tb], ".-")
+        ax.set_xscale("log")
+        ax.set_ylabel(title)
+        ax.set_xlabel(r"$\dot\gamma^*/\dot\gamma^*_{tb}$" if g_tb else r"$\dot\gamma^*$")
+    fig.suptitle(f"tumbling statistics (γ̇*_tb = {g_tb:.5g})" if g_tb else "tumbling statistics", fontsize=10)
+    fig.tight_layout()
+    save_scene_figure(ctx, fig, folder, "tumbling", written)
+
+
+def fig_phase_lag(ctx, folder, written, t):
+    plt = pyplot()
+    gstar = np.asarray(t["shear_rate"], dtype=float).ravel()
+    tt = regime_labels(t).ravel() == "TT"
+    s = t["swinging"]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(gstar[tt], np.asarray(s["t_delta_max"]).ravel()[tt], ".-",
+            label=r"$t_\Delta^{max}/T_{tt}$ = t(α13 max) − t(θ max)")
+    ax.plot(gstar[tt], np.asarray(s["t_delta_min"]).ravel()[tt], ".-",
+            label=r"$t_\Delta^{min}/T_{tt}$")
+    ax.axhline(0.25, color="0.6", lw=0.8, ls=":")
+    ax.set_xscale("log")
+    ax.set_xlabel(r"$\dot\gamma^*$")
+    ax.set_ylabel("phase lag (fraction of the TT period)")
+    ax.legend(fontsize=8)
+    ax.set_title("lag between α13 and θ in tank-treading", fontsize=9)
+    fig.tight_layout()
+    save_scene_figure(ctx, fig, folder, "phase_lag", written)
+
+
+def fig_branches(ctx, folder, written, sweeps):
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+    for n, t in sweeps.items():
+        x = np.asarray(t["coords"][t["axes"][0]], dtype=float)
+        lab = n.replace("sweep_", "").replace("sweep", "sweep")
+        mk = "^" if n.endswith("up") else "v" if n.endswith("down") else "."
+        axes[0].plot(x, theta_fraction(t).ravel(), mk, ms=3, label=lab)
+        locked = (np.asarray(t["regime"]).ravel() == 2) & (np.asarray(t["ratio_p"]).ravel() == 1) \
+            & (np.asarray(t["ratio_q"]).ravel() == 1)
+        axes[1].plot(x[locked], np.asarray(t["section_phi"]).ravel()[locked], mk, ms=3, label=lab)
+    axes[0].set_ylabel(r"$f_\theta/(f_\theta+f_\phi)$")
+    axes[1].set_ylabel(r"$\phi$ at $\theta=\pi/2$ (mod π), 1:1 locked")
+    axes[1].set_xlabel(axis_label(next(iter(sweeps.values()))))
+    for ax in axes:
+        ax.legend(fontsize=8)
+    axes[0].set_title("increasing and decreasing sweeps (continuation): hysteresis where they differ",
+                      fontsize=9)
+    fig.tight_layout()
+    save_scene_figure(ctx, fig, folder, "branches", written)
+
+
+def fig_regime_map(ctx, folder, written, name, t):
+    plt = pyplot()
+    labels = regime_labels(t).astype(str)
+    # the most frequent locked ratios get their own colour; the rest are "other p:q"
+    locked, counts = np.unique([x for x in labels.ravel() if ":" in x and x != "1:1"],
+                               return_counts=True)
+    keep = set(locked[np.argsort(-counts)][:6].tolist()) | {"1:1"}
+    labels = np.where(np.char.find(labels, ":") >= 0,
+                      np.where(np.isin(labels, list(keep)), labels, "other p:q"), labels)
+    order = ["TT", "TB", "intermittent", "1:1"]
+    present = set(labels.ravel().tolist())
+    cats = [c for c in order if c in present] + sorted(
+        (c for c in present if c not in order and c != "other p:q"),
+        key=lambda r: tuple(int(v) for v in r.split(":"))) + \
+        (["other p:q"] if "other p:q" in present else []) + (["failed"] if "failed" in present else [])
+    index = {c: i for i, c in enumerate(cats)}
+    grid = np.vectorize(index.get)(labels).astype(float)
+    pool = ["#ccbb44", "#aa3377", "#66ccee", "#bbbbbb", "#994f00", "#332288"]
+    colors, k = [], 0
+    for c in cats:
+        if c in REGIME_COLORS and c != "locked":
+            colors.append(REGIME_COLORS[c])
+        elif c == "other p:q":
+            colors.append("#dddd88")
+        else:
+            colors.append(pool[k % len(pool)])
+            k += 1
+    x = np.asarray(t["coords"][t["axes"][0]], dtype=float)
+    y = np.asarray(t["coords"][t["axes"][1]], dtype=float)
+    fig, ax = plt.subplots(figsize=(7, 5))
+    ax.pcolormesh(x, y, grid.T, cmap=ListedColormap(colors), vmin=-0.5, vmax=len(cats) - 0.5,
+                  shading="nearest")
+    ax.legend([Patch(color=colors[i]) for i in range(len(cats))], cats, fontsize=7, ncol=4,
+              loc="upper center", bbox_to_anchor=(0.5, -0.15))
+    if is_log_spaced(t, 0):
+        ax.set_xscale("log")
+    if is_log_spaced(t, 1):
+        ax.set_yscale("log")
+    ax.set_xlabel(axis_label(t, 0))
+    ax.set_ylabel(axis_label(t, 1))
+    ax.set_title(ctx.scene.summary or ctx.scene.name, fontsize=9)
+    fig.tight_layout()
+    save_scene_figure(ctx, fig, folder, "regimes" if name in ("sweep", "ks_closed_form") else f"regimes_{name}", written)
+
+
+def fig_map_values(ctx, folder, written, name, t, key, label, what):
+    plt = pyplot()
+    x = np.asarray(t["coords"][t["axes"][0]], dtype=float)
+    y = np.asarray(t["coords"][t["axes"][1]], dtype=float)
+    fig, ax = plt.subplots(figsize=(7, 5))
+    values = theta_fraction(t) if key == "theta_fraction" else np.asarray(t[key], dtype=float)
+    mesh = ax.pcolormesh(x, y, values.T, shading="nearest", cmap="viridis")
+    fig.colorbar(mesh, ax=ax, label=label)
+    if is_log_spaced(t, 0):
+        ax.set_xscale("log")
+    if is_log_spaced(t, 1):
+        ax.set_yscale("log")
+    ax.set_xlabel(axis_label(t, 0))
+    ax.set_ylabel(axis_label(t, 1))
+    fig.tight_layout()
+    save_scene_figure(ctx, fig, folder, what if name in ("sweep", "ks_closed_form") else f"{what}_{name}", written)
+
+
+__all__ = ["fig_staircase_frequencies", "fig_rotation_number", "fig_swinging", "fig_tumbling",
+           "fig_phase_lag", "fig_branches", "fig_regime_map", "fig_map_values"]

@@ -1,0 +1,455 @@
+"""The plan of a scene: the stages it needs, each with its cache key, whether it is cached
+and why it is needed (what ``rbcshear run --dry-run`` prints).
+
+:func:`build_stages` decides the stages from the scene alone (mesh work only for a
+calibration that is not cached; the closed form where it is exact); :func:`make_plan`
+adds the keys: sha256 over the stage's parameters, its inputs' keys, the package version
+and the source of the modules that compute it (:data:`CODE_MODULES`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from pipeline import units as U
+from pipeline.cache import Cache, code_hash, sha256_file, stage_key
+from pipeline.scenes.schema import Axis
+from pipeline.scenes.scene import Scene
+
+
+# --- the plan -------------------------------------------------------------------------
+#: the reduced-model modules every dynamics stage depends on
+_CORE = ("reduced_model.__init__", "reduced_model.coefficients", "reduced_model.integrators",
+         "reduced_model.models", "reduced_model.observables", "reduced_model.potentials",
+         "reduced_model.rhs", "reduced_model.shape_factors", "reduced_model.simulate",
+         "reduced_model.keller_skalak")
+#: the scene modules that shape every stage's parameters and run it
+_PIPE = ("pipeline.scenes.vocabulary", "pipeline.scenes.schema", "pipeline.scenes.model_choice",
+         "pipeline.scenes.tasks", "pipeline.scenes.scene", "pipeline.scenes.plan",
+         "pipeline.scenes.models", "pipeline.scenes.context", "pipeline.scenes.stages",
+         "pipeline.scenes.stages_experiments", "pipeline.scenes.run",
+         "pipeline.units", "pipeline.results")
+#: the modules that make a calibration's numbers (pipeline.calibration.options.CALIBRATION_CODE)
+_CALIBRATION = ("mesh_sim.*", "reduced_model.shape_factors", "pipeline.calibration.options",
+                "pipeline.calibration.analysis", "pipeline.calibration.polynomial",
+                "pipeline.calibration.fits", "pipeline.calibration.protocol",
+                "pipeline.calibration.potentials_file")
+#: source modules whose code makes each stage's result (part of its cache key);
+#: "pkg.*" hashes every module of a package
+CODE_MODULES = {
+    "potentials": ("pipeline.calibration.potentials_file", "pipeline.calibration.polynomial") + _PIPE,
+    "calibration": _CALIBRATION + _PIPE,
+    "calibration_sensitivity": _CALIBRATION + ("pipeline.calibration.comparison",
+                                               "pipeline.calibration.sensitivity",
+                                               "reduced_model.searches", "reduced_model.sweeps")
+    + _CORE + _PIPE,
+    "trajectory": _CORE + _PIPE,
+    "sweep": _CORE + ("reduced_model.sweeps", "reduced_model.adaptive", "pipeline.sweeps.store",
+                      "pipeline.sweeps.executors") + _PIPE,
+    "ks_closed_form": ("reduced_model.keller_skalak", "reduced_model.shape_factors") + _PIPE,
+    "transitions": _CORE + ("reduced_model.searches", "reduced_model.sweeps") + _PIPE,
+    "lock_window": _CORE + ("reduced_model.searches",) + _PIPE,
+    "return_map": _CORE + ("reduced_model.searches",) + _PIPE,
+    "comparison": _CORE + ("reduced_model.searches", "reduced_model.sweeps",
+                           "pipeline.calibration.comparison") + _PIPE,
+    "thresholds": _CORE + ("reduced_model.searches", "pipeline.experiments.cell",
+                           "pipeline.experiments.predictions") + _PIPE,
+    "tank_treading": _CORE + ("reduced_model.sweeps", "pipeline.experiments.cell",
+                              "pipeline.experiments.predictions") + _PIPE,
+    "outputs": ("pipeline.scenes.report", "pipeline.scenes.figures", "pipeline.scenes.output_folder",
+                "pipeline.outputs") + _PIPE,
+}
+
+
+def code_modules(kind: str) -> tuple:
+    """The source modules whose code is part of the cache key of a stage of ``kind``."""
+    return CODE_MODULES[kind]
+
+
+@dataclass
+class StageSpec:
+    """One stage of a plan. ``kind`` selects its implementation in pipeline.scenes.run;
+    ``params`` and the keys of ``inputs`` make its cache key."""
+
+    name: str
+    kind: str
+    why: str
+    params: dict
+    inputs: list = field(default_factory=list)
+    key: str = ""
+    cached: bool = False
+    cache_note: str = ""
+    forced: bool = False
+
+    def as_dict(self) -> dict:
+        return {"name": self.name, "cached": self.cached, "why": self.why, "key": self.key[:16]}
+
+
+@dataclass
+class Plan:
+    scene: Scene
+    stages: list
+    coefficients: str
+    coefficients_source: str | None
+
+    @property
+    def model(self) -> str:
+        return self.scene.model.kind
+
+    def stage(self, name: str) -> StageSpec:
+        for s in self.stages:
+            if s.name == name:
+                return s
+        raise KeyError(name)
+
+    def as_dict(self) -> dict:
+        m = self.scene.model
+        return {"scene": self.scene.name, "path": str(self.scene.path),
+                "summary": self.scene.summary, "compute": self.scene.compute,
+                "model": m.kind, "model_detail": m.detail, "model_why": m.why,
+                "coefficients": self.coefficients,
+                "coefficients_source": self.coefficients_source,
+                "units": units_used(self.scene),
+                "accuracy": self.scene.accuracy["preset"],
+                "output_folder": str(self.scene.output_folder),
+                "stages": [s.as_dict() for s in self.stages]}
+
+
+def units_used(scene: Scene) -> dict:
+    """What the scene's numbers are in, and every conversion made."""
+    m = scene.model
+    physical = bool(m.physical_shear_rate is not None or "eta_in" in m.units or
+                    any(a.units in ("1/s", "mPa·s") for a in scene.axes))
+    out = {"input": "physical" if physical else "reduced",
+           "time": "t̃ = γ̇t (durations in units of 1/γ̇)",
+           "frequencies": "rotations (changes of π) per unit γ̇t; per τ = f·γ̇*; Hz where γ̇ in s⁻¹ is known"}
+    out.update(m.units)
+    for a in scene.axes:
+        if a.units == "1/s":
+            out[f"sweep.{a.name}"] = (f"shear rate in s⁻¹, converted per point with γ̇* = γ̇ η0 R0/μ "
+                                      f"(R0 = {U.R0_UM:.4f} μm, μ = {U.SHEAR_MODULUS_N_PER_M:g} N/m)")
+        if a.units == "mPa·s":
+            out[f"sweep.{a.name}"] = (f"outer viscosity η0 in mPa·s, η_in* = η_in/η0 with "
+                                      f"η_in = {m.inner_viscosity:g} mPa·s")
+    return out
+
+
+def coefficient_stage(scene: Scene) -> tuple[list, str, str | None]:
+    """The stage that supplies the coefficient set (none for the fixed fits)."""
+    m = scene.model
+    if m.kind != "deformable":
+        return [], "none", None
+    if m.coefficients == "fixed_fits":
+        return [], "fixed_fits", "spec 1.3 fixed-fit table (built in)"
+    if m.coefficients == "calibrate":
+        return [calibration_stage(scene, {})], "calibrate", "calibrated now from the membrane mesh"
+    path = Path(m.coefficients_file)
+    digest = sha256_file(path) if path.is_file() else "missing"
+    label = "the shipped calibration" if m.coefficients == "shipped" else "the potentials file"
+    why = f"coefficients = \"{m.coefficients}\": read {label} {_rel(path)} (no mesh work)"
+    if digest == "missing":
+        why += " — the file does not exist yet: the run will stop here"
+    return [StageSpec("potentials", "potentials", why, {"sha256": digest})], m.coefficients, str(path)
+
+
+def calibration_stage(scene: Scene, task: dict) -> StageSpec:
+    params = {"n_vertices": 578, "shear_modulus": 6.0, "bending_rigidity": 0.2,
+              "area": 135.0, "volume": 94.0}
+    params.update(task)
+    return StageSpec("calibration", "calibration",
+                     f"regenerate F1, F2, α12, f2, f3 from the {params['n_vertices']}-vertex "
+                     f"membrane mesh (mesh work)", params)
+
+
+def _rel(path) -> str:
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
+
+
+def _sweep_stage_params(scene: Scene, axes, continuation_dir: str | None) -> dict:
+    # what changes the numbers is in the key; where they run (scheduler, batch size,
+    # workers, chunk size) is not: every executor gives the same result
+    opts = scene.sweep_options
+    acc = dict(scene.accuracy["accuracy"])
+    acc["settle_tol"] = scene.accuracy["settle_tol"] if opts["early_stop"] else 0.0
+    return {"model": scene.model.key_params(), "axes": [a.as_dict() for a in axes],
+            "accuracy": acc, "extensions": scene.accuracy["extensions"],
+            "continuation": None if continuation_dir is None else {"axis": 0, "direction": continuation_dir},
+            "adaptive": {"coarse_points": opts["coarse_points"]} if opts["adaptive"] else None}
+
+
+def _grid_text(axes) -> str:
+    return " × ".join(f"{len(a.values)} {a.label}" for a in axes)
+
+
+def build_stages(scene: Scene) -> tuple[list, str, str | None]:
+    """The stages of a scene (without keys), the coefficient-set label and its source:
+    the coefficient stage (if any), the compute kind's stages, the outputs."""
+    stages, coeff, source = coefficient_stage(scene)
+    coeff_inputs = [s.name for s in stages]
+    if scene.compute == "calibration":
+        coeff, source = "calibrate", "calibrated now from the membrane mesh"
+    elif scene.compute == "calibration_sensitivity":
+        coeff, source = "calibrate", "calibrated now from the membrane mesh, one calibration per variant"
+    stages += _STAGE_BUILDERS[scene.compute](scene, coeff_inputs, coeff)
+    stages.append(outputs_stage(scene, [s.name for s in stages]))
+    return stages, coeff, source
+
+
+def outputs_stage(scene: Scene, inputs: list) -> StageSpec:
+    """The last stage: results HDF5, figures and report from the stages ``inputs``."""
+    m, compute = scene.model, scene.compute
+    fmt = ", ".join(scene.output["formats"])
+    return StageSpec("outputs", "outputs",
+                     f"results HDF5, figures ({fmt})"
+                            + (", report.md" if scene.output["report"] else "")
+                            + f" in {scene.output['folder']}",
+                            {"scene": scene.name, "summary": scene.summary,
+                             "compute": compute, "output": {k: v for k, v in scene.output.items()
+                                                            if k != "folder"},
+                             "units": units_used(scene), "task": scene.task,
+                             "model": m.key_params(),
+                             "data": [{"name": d["name"], "sha256": d["sha256"]} for d in scene.data]},
+                     inputs)
+
+
+
+
+def _calibration_stages(scene: Scene, coeff_inputs: list, coeff: str) -> list:
+    """The stages of compute = 'calibration' (after the coefficient stage)."""
+    out = []
+    out.append(calibration_stage(scene, scene.task))
+    return out
+
+
+def _calibration_sensitivity_stages(scene: Scene, coeff_inputs: list, coeff: str) -> list:
+    """The stages of compute = 'calibration_sensitivity' (after the coefficient stage)."""
+    t = scene.task
+    out = []
+    t = scene.task
+    out.append(StageSpec("sensitivity", "calibration_sensitivity",
+                            f"calibrate the one-at-a-time variants around the {t['preset']} mesh preset "
+                            f"(branch, N, local area, patch diameter; mesh work) and the transitions each "
+                            f"F2 construction gives (eta_in* = {t['eta_in']:g}, {t['potential']})", dict(t)))
+    return out
+
+
+def _trajectory_stages(scene: Scene, coeff_inputs: list, coeff: str) -> list:
+    """The stages of compute = 'trajectory' (after the coefficient stage)."""
+    m, acc, t, mdesc = scene.model, scene.accuracy, scene.task, scene.model.detail
+    out = []
+    t = scene.task
+    n = len(t["values"]) if t["values"] else 1
+    out.append(StageSpec("trajectory", "trajectory",
+                            f"integrate {n} trajectory(ies) to t̃ = {t['t_end']:g} with "
+                            f"{t['samples']} samples and classify each ({mdesc})",
+                            {"model": m.key_params(), "task": t, "accuracy": acc["accuracy"],
+                             "extensions": acc["extensions"]}, coeff_inputs))
+    return out
+
+
+def _sweep_stages(scene: Scene, coeff_inputs: list, coeff: str) -> list:
+    """The stages of compute = 'staircase' or 'phase_diagram' (after the coefficient stage)."""
+    m, acc, mdesc = scene.model, scene.accuracy, scene.model.detail
+    out = []
+    axes = scene.axes
+    what = "frequency staircase" if scene.compute == "staircase" else "regime map"
+    if m.closed_form:
+        out.append(StageSpec("ks_closed_form", "ks_closed_form",
+                                f"{what} over {_grid_text(axes)}: no barrier, so the "
+                                f"Keller–Skalak closed form gives every point exactly (no integration)",
+                                {"model": m.key_params(), "axes": [a.as_dict() for a in axes]}))
+    else:
+        dirs = {"none": [None], "up": ["up"], "down": ["down"], "both": ["up", "down"]}[scene.continuation]
+        for d in dirs:
+            name = "sweep" if len(dirs) == 1 else f"sweep_{d}"
+            how = "" if d is None else (f"; continuation {'increasing' if d == 'up' else 'decreasing'} "
+                                        f"{axes[0].parameter} (each point starts from the previous "
+                                        f"one's final state)")
+            opts = scene.sweep_options
+            if opts["adaptive"]:
+                how += (f"; adaptive: a coarse grid (≥ {opts['coarse_points']} points per axis), "
+                        f"refined only where neighbouring regimes differ")
+            if opts["early_stop"] and acc["settle_tol"] > 0:
+                how += f"; a point stops once its return map repeats to {acc['settle_tol']:g} rad"
+            out.append(StageSpec(name, "sweep",
+                                    f"{what}: classify {_grid_text(axes)} points ({mdesc}){how}; "
+                                    f"resumable (finished chunks kept on disk)",
+                                    _sweep_stage_params(scene, axes, d), list(coeff_inputs)))
+    if any(p in scene.output["plots"] for p in ("swinging", "tumbling")):
+        out.append(StageSpec("transitions", "transitions",
+                                "γ̇*_tb and γ̇*_tt (root finding on the section maps) to put "
+                                "the swinging and tumbling statistics on γ̇*/γ̇*_tt and γ̇*/γ̇*_tb",
+                                {"model": m.key_params(), "axes": [],
+                                 "tol": acc["transition_tol"], "map": acc["map"],
+                                 "brackets": {}, "finite_run": False}, list(coeff_inputs)))
+    return out
+
+
+def _transitions_stages(scene: Scene, coeff_inputs: list, coeff: str) -> list:
+    """The stages of compute = 'transitions' (after the coefficient stage)."""
+    m, acc, t, mdesc = scene.model, scene.accuracy, scene.task, scene.model.detail
+    out = []
+    t = scene.task
+    n = len(scene.axes[0].values) if scene.axes else 1
+    out.append(StageSpec("transitions", "transitions",
+                            f"γ̇*_tb and γ̇*_tt at {n} viscosity value(s) by root finding on the "
+                            f"section maps (saddle-nodes, to ±{t['tol']:g}; {mdesc})",
+                            {"model": m.key_params(), "axes": [a.as_dict() for a in scene.axes],
+                             "tol": t["tol"], "map": acc["map"],
+                             "brackets": {"TB": t["bracket_tb"], "TT": t["bracket_tt"]},
+                             "finite_run": t["finite_run"], "accuracy": acc["accuracy"]},
+                            list(coeff_inputs)))
+    return out
+
+
+def _lock_window_stages(scene: Scene, coeff_inputs: list, coeff: str) -> list:
+    """The stages of compute = 'lock_window' (after the coefficient stage)."""
+    m, acc, t = scene.model, scene.accuracy, scene.task
+    out = []
+    t = scene.task
+    p, q = t["ratio"]
+    out.append(StageSpec("lock_window", "lock_window",
+                            f"edges of the {p}:{q} window in U_e within {t['bracket']} by root "
+                            f"finding on the return map (saddle-nodes, to ±{t['tol']:g})"
+                            + ("; count checks next to each edge" if t["check"] else "")
+                            + ("; coexisting branches" if t["branches"] else ""),
+                            {"model": m.key_params(), "task": t, "map": acc["map"]}))
+    if t["figure_points"] > 0:
+        lo, hi = t["bracket"]
+        ax = Axis("x", "U_e", "reduced", np.linspace(lo, hi, t["figure_points"]).tolist(), "linear")
+        out.append(StageSpec("sweep", "sweep",
+                                f"rotation number at {t['figure_points']} U_e across the bracket "
+                                f"(for the figure; set lock_window.figure_points = 0 to skip)",
+                                _sweep_stage_params(scene, [ax], None)))
+    return out
+
+
+def _return_map_stages(scene: Scene, coeff_inputs: list, coeff: str) -> list:
+    """The stages of compute = 'return_map' (after the coefficient stage)."""
+    m, acc, t, mdesc = scene.model, scene.accuracy, scene.task, scene.model.detail
+    out = []
+    t = scene.task
+    out.append(StageSpec("return_map", "return_map",
+                            f"the θ-section map φ_n → φ_(n+1) at {len(t['values'])} value(s) of "
+                            f"{t['vary']}: the exact map on {t['map_points']} starts and an orbit "
+                            f"of {t['crossings']} crossings ({mdesc})",
+                            {"model": m.key_params(), "task": t, "accuracy": acc["accuracy"],
+                             "map": acc["map"]}, list(coeff_inputs)))
+    return out
+
+
+def _comparison_stages(scene: Scene, coeff_inputs: list, coeff: str) -> list:
+    """The stages of compute = 'comparison' (after the coefficient stage)."""
+    m, acc, t = scene.model, scene.accuracy, scene.task
+    out = []
+    t = scene.task
+    out.append(StageSpec("comparison", "comparison",
+                            f"γ̇*_tb, γ̇*_tt, TT frequency and swinging amplitude at γ̇* = "
+                            f"{', '.join(f'{g:g}' for g in t['shear_rates'])} for the "
+                            f"{coeff} set and the fixed fits (deformable model)",
+                            {"model": m.key_params(), "task": t, "accuracy": acc["accuracy"],
+                             "map": acc["map"], "extensions": acc["extensions"]},
+                            list(coeff_inputs)))
+    if scene.axes:
+        for label in ("calibrated", "fixed_fits"):
+            out.append(StageSpec(f"sweep_{label}", "sweep",
+                                    f"frequency curve over {_grid_text(scene.axes)} with the "
+                                    f"{'calibrated' if label == 'calibrated' else 'fixed-fit'} "
+                                    f"coefficients (for the figures)",
+                                    dict(_sweep_stage_params(scene, scene.axes, None), set=label),
+                                    list(coeff_inputs) if label == "calibrated" else []))
+    return out
+
+
+def _experiment_sets(scene: Scene, coeff_inputs: list, coeff: str) -> list:
+    """(label, inputs, words) of each coefficient set an experiment compute runs with: the
+    scene's set, and the fixed fits beside it when asked."""
+    if coeff == "fixed_fits":
+        return [("fixed_fits", [], "the fixed fits")]
+    sets = [("calibrated", list(coeff_inputs), f"the {coeff} set")]
+    if scene.task["with_fixed_fits"]:
+        sets.append(("fixed_fits", [], "the fixed fits"))
+    return sets
+
+
+def _thresholds_stages(scene: Scene, coeff_inputs: list, coeff: str) -> list:
+    """One stage per coefficient set: γ̇*_tb, γ̇*_tt at each η0, as τ (Pa) and γ̇ (s⁻¹)."""
+    m, acc, t = scene.model, scene.accuracy, scene.task
+    sets = _experiment_sets(scene, coeff_inputs, coeff)
+    out = []
+    for label, inputs, words in sets:
+        etas = ", ".join(f"{e:g}" for e in t["outer_viscosities"])
+        out.append(StageSpec("thresholds" if len(sets) == 1 else f"thresholds_{label}", "thresholds",
+                             f"threshold stresses τ_tb, τ_tt (Pa) at η0 = {etas} mPa·s with {words} "
+                             f"(η_in = {m.inner_viscosity:g} mPa·s; root finding to ±{t['tol']:g} in γ̇*)",
+                             {"model": m.key_params(), "task": t, "map": acc["map"], "set": label}, inputs))
+    return out
+
+
+def _tank_treading_stages(scene: Scene, coeff_inputs: list, coeff: str) -> list:
+    """One stage per coefficient set: f/γ̇ and ⟨θ⟩ over the curves' shear rates at each η0
+    and at every measured group's condition."""
+    m, acc, t = scene.model, scene.accuracy, scene.task
+    sets = _experiment_sets(scene, coeff_inputs, coeff)
+    n = len(t["outer_viscosities"]) * len(t["shear_rates"]) + len(t["groups"])
+    out = []
+    for label, inputs, words in sets:
+        out.append(StageSpec("tank_treading" if len(sets) == 1 else f"tank_treading_{label}", "tank_treading",
+                             f"tank-treading frequency f/γ̇ and inclination ⟨θ⟩ with {words}: {n} runs "
+                             f"({len(t['shear_rates'])} shear rates at each of {len(t['outer_viscosities'])} "
+                             f"η0 and {len(t['groups'])} measured conditions)",
+                             {"model": m.key_params(), "task": t, "accuracy": acc["accuracy"],
+                              "extensions": acc["extensions"], "set": label}, inputs))
+    return out
+
+
+_STAGE_BUILDERS = {
+    "calibration": _calibration_stages, "calibration_sensitivity": _calibration_sensitivity_stages,
+    "trajectory": _trajectory_stages, "staircase": _sweep_stages, "phase_diagram": _sweep_stages,
+    "transitions": _transitions_stages, "lock_window": _lock_window_stages, "return_map": _return_map_stages,
+    "comparison": _comparison_stages, "thresholds": _thresholds_stages,
+    "tank_treading": _tank_treading_stages}
+
+
+def make_plan(scene: Scene, cache=None, force=()) -> Plan:
+    """The plan of ``scene``: stages with cache keys, cached flags and why.
+
+    force : stage names to recompute; their dependents are recomputed too. ValueError for
+    a name that is not in the plan."""
+
+    cache = cache or Cache()
+    stages, coeff, source = build_stages(scene)
+    names = [s.name for s in stages]
+    for f in force:
+        if f not in names:
+            raise ValueError(f"--force: no stage {f!r} in the plan of {scene.name}; its stages: "
+                             f"{', '.join(names)}")
+    forced = set(force)
+    for s in stages:  # dependents of a forced stage are forced too
+        if forced & set(s.inputs):
+            forced.add(s.name)
+    keys = {}
+    for s in stages:
+        code = code_hash(code_modules(s.kind))
+        s.key = stage_key(s.kind, s.params, {i: keys[i] for i in s.inputs}, code)
+        keys[s.name] = s.key
+        s.forced = s.name in forced
+        state, why = cache.check(s.key)
+        s.cached = state == "hit" and not s.forced
+        if s.forced:
+            s.cache_note = f"forced (--force {', '.join(sorted(set(force)))})"
+        elif state == "invalid":
+            s.cache_note = f"cached entry failed validation ({why}): recomputed"
+        elif state == "hit":
+            s.cache_note = "cached"
+    return Plan(scene, stages, coeff, source)
+
+
+#: the reduced-model modules every dynamics stage depends on
+__all__ = ["StageSpec", "Plan", "units_used", "coefficient_stage", "calibration_stage",
+           "build_stages", "outputs_stage", "make_plan", "CODE_MODULES", "code_modules"]

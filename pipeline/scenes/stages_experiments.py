@@ -1,0 +1,73 @@
+"""The stage runners of the experiment computes (``thresholds``, ``tank_treading``): thin
+orchestration over :mod:`pipeline.experiments`, in physical units."""
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.experiments.cell import CellParameters
+from pipeline.experiments.predictions import tank_treading_of_models, threshold_stresses
+from pipeline.progress import progress_bar
+from pipeline.results import coefficient_set_tree, to_tree
+from pipeline.scenes.context import Context
+from pipeline.scenes.models import make_accuracy, make_map_settings
+
+
+def stage_cell(stage) -> CellParameters:
+    """The cell of an experiment stage: η_in (mPa·s) from the model, η_mb/η_in from the task."""
+    return CellParameters(inner_viscosity_mpas=stage.params["model"]["inner_viscosity"],
+                          membrane_viscosity_ratio=stage.params["task"]["membrane_viscosity_ratio"])
+
+
+def run_thresholds(ctx: Context, stage):
+    """τ_tb, τ_tt (Pa) and γ̇_tb, γ̇_tt (s⁻¹) at each η0 of the task."""
+    p, t = stage.params, stage.params["task"]
+    cs = ctx.coefficient_set(stage)
+    bar = progress_bar(len(t["outer_viscosities"]), stage.name, ctx.progress)
+
+    def step(done, total):
+        bar.n = done
+        bar.refresh()
+
+    try:
+        res = threshold_stresses(cs, t["outer_viscosities"], stage_cell(stage), p["model"]["potential"],
+                                 t["tol"], make_map_settings(p["map"]), progress=step)
+    finally:
+        bar.close()
+    res["missing"] = {str(k): v for k, v in res["missing"].items()}
+    tree = to_tree(res)
+    tree.update(set=p["set"], coefficient_set=coefficient_set_tree(cs))
+    return tree, {}, None
+
+
+def run_tank_treading(ctx: Context, stage):
+    """f/γ̇ (revolutions per unit strain) and ⟨θ⟩ (deg) on the curves (each η0 × shear rate)
+    and at each measured group's (η0, γ̇)."""
+    p, t = stage.params, stage.params["task"]
+    cs = ctx.coefficient_set(stage)
+    cell = stage_cell(stage)
+    pot = p["model"]["potential"]
+    conditions = [(e, g) for e in t["outer_viscosities"] for g in t["shear_rates"]] + \
+        [tuple(g) for g in t["groups"]]
+    models = [cell.model(cs, e, cell.reduced_shear_rate(g, e), pot) for e, g in conditions]
+    res = tank_treading_of_models(models, np.array([g for _, g in conditions]), make_accuracy(p["accuracy"]),
+                                  ctx.workers, p["extensions"])
+    n_curve = len(t["outer_viscosities"]) * len(t["shear_rates"])
+    shape = (len(t["outer_viscosities"]), len(t["shear_rates"]))
+    curves = {k: np.asarray(res[k][:n_curve], dtype=float).reshape(shape)
+              for k in ("f_over_shear_rate", "theta_mean_deg", "theta_amplitude_deg", "reduced_shear_rate")}
+    curves["regime"] = np.asarray(res["regime"][:n_curve], dtype=object).reshape(shape).tolist()
+    groups = {k: res[k][n_curve:] for k in ("f_over_shear_rate", "theta_mean_deg", "theta_amplitude_deg",
+                                            "regime", "reduced_shear_rate")}
+    tree = {"set": p["set"], "coefficient_set": coefficient_set_tree(cs),
+            "outer_viscosity_mpas": np.asarray(t["outer_viscosities"], dtype=float),
+            "shear_rate_per_s": np.asarray(t["shear_rates"], dtype=float),
+            "curves": to_tree(curves), "groups": to_tree(groups),
+            "group_conditions": np.asarray(t["groups"], dtype=float).reshape(-1, 2),
+            "units": res["units"]}
+    return tree, {}, None
+
+
+EXPERIMENT_RUNNERS = {"thresholds": run_thresholds, "tank_treading": run_tank_treading}
+
+
+__all__ = ["stage_cell", "run_thresholds", "run_tank_treading", "EXPERIMENT_RUNNERS"]

@@ -1,0 +1,113 @@
+"""The words a scene file may use: compute kinds, model kinds, potentials, choices and
+their defaults, and where the bundled scenes and the shipped calibration live.
+
+The bottom of :mod:`pipeline.scenes`: every other scene module may import it, it imports
+none of them. Choices copied from other packages (the calibration's branches, F2
+constructions and mesh presets) are copied so that reading a scene needs no mesh code; a
+test keeps the copies equal to their sources.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+#: Accuracy presets (integration settings of reduced_model.simulate.Accuracy, the
+#: section-map settings of reduced_model.searches.MapSettings and the default search
+#: tolerances), measured against converged references: docs/accuracy.md.
+from reduced_model.presets import ACCURACY_PRESETS
+
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+#: bundled scenes (the paper's figures, the calibration, the comparison)
+BUNDLED_SCENES_DIR = REPO_ROOT / "scenes"
+
+
+#: the shipped calibration file (coefficients = "shipped"); written by `rbcshear calibrate`
+SHIPPED_CALIBRATION = REPO_ROOT / "data" / "calibration_N578.h5"
+#: shipped measured data (a scene's [data] files are looked up here after the scene's folder)
+DATA_DIR = REPO_ROOT / "data"
+
+
+COMPUTE_KINDS = ("trajectory", "staircase", "phase_diagram", "transitions", "lock_window",
+                 "return_map", "calibration", "calibration_sensitivity", "comparison",
+                 "thresholds", "tank_treading")
+
+
+#: the computes that run the membrane mesh only (model kind "mesh", no dynamics model)
+MESH_COMPUTES = ("calibration", "calibration_sensitivity")
+#: the computes in the experiment's terms: they vary η0 (and γ̇) themselves, in physical units
+EXPERIMENT_COMPUTES = ("thresholds", "tank_treading")
+
+
+MODEL_KINDS = ("auto", "ks", "fixed", "deformable")
+
+
+POTENTIALS = ("F0", "F4", "Fa")
+
+
+#: calibration choices a scene may name (pipeline.calibration.PHI90_BRANCHES,
+#: F2_CONSTRUCTIONS, mesh_sim.presets.PRESET_NAMES; copied, so that reading a scene needs no
+#: mesh code); the first one is the default
+PHI90_BRANCHES = ("symmetric", "free")
+
+
+F2_CONSTRUCTIONS = ("tangent", "window", "full")
+
+
+MESH_PRESETS = ("standard", "fast", "precise")
+
+
+COEFFICIENT_KINDS = ("fixed_fits", "shipped", "file", "calibrate")
+
+
+CONTINUATIONS = ("none", "up", "down", "both")
+
+
+SPACINGS = ("linear", "log")
+
+
+RESOLUTIONS = ("default", "full")
+
+
+FIGURE_FORMATS = ("png", "pdf", "svg")
+
+
+EXPORT_FORMATS = ("csv", "hdf5")
+
+
+#: sweep parameters of each model, with their units (first one the default)
+SWEEP_PARAMETERS = {
+    "fixed": {"U_e": ("reduced",), "eta_eff": ("reduced",), "aspect": ("reduced",),
+              "shear_rate": ("reduced", "1/s")},
+    "ks": {"eta_eff": ("reduced",), "aspect": ("reduced",), "shear_rate": ("reduced", "1/s")},
+    "deformable": {"shear_rate": ("reduced", "1/s"), "eta_in": ("reduced",),
+                   "outer_viscosity": ("mPa·s",)},
+}
+
+
+#: plots each compute kind can draw (first ones are the default)
+PLOTS = {
+    "staircase": ("frequencies", "rotation_number", "swinging", "tumbling", "phase_lag", "branches"),
+    "phase_diagram": ("regimes", "rotation_number", "frequencies"),
+}
+
+
+ACCURACY_KEYS = ("preset", "method", "dt", "rtol", "atol", "h_max", "t_transient",
+                 "t_measure", "stop_sections", "max_events", "max_steps", "extensions",
+                 "n_grid", "settle_tol", "frequency_rtol")
+
+
+METHODS = ("auto", "rk4", "dopri5", "dop853", "rosenbrock")
+
+
+DEFAULT_AXES = (1.0, 0.25, 1.0)
+
+
+__all__ = ["REPO_ROOT", "BUNDLED_SCENES_DIR", "SHIPPED_CALIBRATION", "DATA_DIR", "EXPERIMENT_COMPUTES",
+           "COMPUTE_KINDS",
+           "MESH_COMPUTES", "MODEL_KINDS", "POTENTIALS", "PHI90_BRANCHES",
+           "F2_CONSTRUCTIONS", "MESH_PRESETS", "COEFFICIENT_KINDS", "CONTINUATIONS",
+           "SPACINGS", "RESOLUTIONS", "FIGURE_FORMATS", "EXPORT_FORMATS",
+           "SWEEP_PARAMETERS", "PLOTS", "ACCURACY_KEYS", "METHODS", "DEFAULT_AXES",
+           "ACCURACY_PRESETS"]
