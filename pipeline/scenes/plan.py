@@ -16,6 +16,7 @@ import numpy as np
 from pipeline import units as U
 from pipeline.cache import Cache, code_hash, sha256_file, stage_key
 from pipeline.scenes.schema import Axis
+from pipeline.scenes.vocabulary import EXPERIMENT_COMPUTES
 from pipeline.scenes.scene import Scene
 
 
@@ -58,7 +59,8 @@ CODE_MODULES = {
                            "pipeline.experiments.predictions") + _PIPE,
     "tank_treading": _CORE + ("reduced_model.sweeps", "pipeline.experiments.cell",
                               "pipeline.experiments.predictions") + _PIPE,
-    "outputs": ("pipeline.scenes.report", "pipeline.scenes.figures", "pipeline.scenes.output_folder",
+    "outputs": ("pipeline.scenes.report", "pipeline.scenes.figures", "pipeline.scenes.figure_style",
+                "pipeline.scenes.figures_sweeps", "pipeline.scenes.figures_experiments", "pipeline.scenes.output_folder",
                 "pipeline.outputs") + _PIPE,
 }
 
@@ -121,7 +123,8 @@ def units_used(scene: Scene) -> dict:
     """What the scene's numbers are in, and every conversion made."""
     m = scene.model
     physical = bool(m.physical_shear_rate is not None or "eta_in" in m.units or
-                    any(a.units in ("1/s", "mPa·s") for a in scene.axes))
+                    any(a.units in ("1/s", "mPa·s") for a in scene.axes) or
+                    scene.compute in EXPERIMENT_COMPUTES)
     out = {"input": "physical" if physical else "reduced",
            "time": "t̃ = γ̇t (durations in units of 1/γ̇)",
            "frequencies": "rotations (changes of π) per unit γ̇t; per τ = f·γ̇*; Hz where γ̇ in s⁻¹ is known"}
@@ -133,6 +136,11 @@ def units_used(scene: Scene) -> dict:
         if a.units == "mPa·s":
             out[f"sweep.{a.name}"] = (f"outer viscosity η0 in mPa·s, η_in* = η_in/η0 with "
                                       f"η_in = {m.inner_viscosity:g} mPa·s")
+    if scene.compute in EXPERIMENT_COMPUTES:
+        out["conditions"] = (f"outer viscosities η0 in mPa·s (η_in* = η_in/η0, η_in = {m.inner_viscosity:g} mPa·s), "
+                             f"shear rates γ̇ in s⁻¹ (γ̇* = γ̇ η0 R0/μ); stresses τ = η0 γ̇ in Pa")
+        out["tank_treading_frequency"] = ("f/γ̇ in revolutions of a material point per unit strain "
+                                          "(= f_φ/2: the model counts half-turns of φ)")
     return out
 
 

@@ -83,6 +83,8 @@ def hysteresis_numbers(up, down) -> dict:
 def key_numbers(ctx) -> dict:
     """The numbers a report leads with, per compute kind (JSON-ready)."""
     c = ctx.scene.compute
+    if c == "tank_treading":
+        return tank_treading_numbers(ctx.results, ctx.scene.data)
     return _KEY_NUMBERS[c](ctx.results, c)
 
 
@@ -206,6 +208,79 @@ def _comparison_numbers(r: dict, c: str) -> dict:
     return out
 
 
+def experiment_stages(r: dict, kind: str) -> dict:
+    """{set label: result tree} of the experiment stages of ``kind`` (thresholds or
+    tank_treading), the scene's set first."""
+    trees = {t["set"]: t for n, t in r.items() if n == kind or n.startswith(kind + "_")}
+    return dict(sorted(trees.items(), key=lambda kv: kv[0] != "calibrated"))
+
+
+def _thresholds_numbers(r: dict, c: str) -> dict:
+    """τ_tb, τ_tt (Pa) and γ̇_tb, γ̇_tt (s⁻¹) over η0 (mPa·s), per coefficient set."""
+    keys = ("outer_viscosity_mpas", "tau_tb_Pa", "tau_tt_Pa", "shear_rate_tb_per_s", "shear_rate_tt_per_s")
+    out = {}
+    for label, t in experiment_stages(r, "thresholds").items():
+        out[label] = {k: [_finite(v) for v in t[k]] for k in keys}
+        if t.get("missing"):
+            out[label]["missing"] = t["missing"]
+    return out
+
+
+#: the prediction compared with each measured quantity
+PREDICTED = {"tank_treading_frequency": "f_over_shear_rate", "inclination_angle": "theta_mean_deg"}
+
+
+def tank_treading_numbers(r: dict, data: list) -> dict:
+    """Per data file: each measured group's median and quartiles beside each coefficient
+    set's prediction at the group's (η0, γ̇), and whether it lies inside the quartiles; and
+    per set how many groups it hits."""
+    sets = experiment_stages(r, "tank_treading")
+    out = {}
+    start = 0
+    for d in data:
+        groups = d["groups"]
+        rows = [dict(g) for g in groups]
+        hits = {}
+        for label, t in sets.items():
+            pred = t["groups"][PREDICTED[d["quantity"]]][start:start + len(groups)]
+            inside = 0
+            for row, p in zip(rows, pred):
+                p = _finite(p)
+                row[f"predicted_{label}"] = p
+                ok = p is not None and row["q25"] <= p <= row["q75"]
+                row[f"inside_{label}"] = ok if p is not None else None
+                inside += bool(ok)
+            hits[label] = {"inside_quartiles": inside, "groups": len(groups)}
+        out[d["name"]] = {"quantity": d["quantity"], "units": d["units"], "inside": hits, "groups": rows}
+        start += len(groups)
+    return out
+
+
+def tank_treading_tables(numbers: dict) -> list[str]:
+    """Markdown: per data file, one row per measured group (η0, γ̇, n, median, quartiles)
+    with each set's prediction and whether it lies inside the quartiles."""
+    lines = []
+    for name, d in numbers.items():
+        labels = list(d["inside"])
+        hits = "; ".join(f"{lab.replace('_', ' ')}: {h['inside_quartiles']} of {h['groups']} groups inside "
+                         f"the quartiles" for lab, h in d["inside"].items())
+        lines += [f"### {name} ({d['quantity'].replace('_', ' ')}, {d['units']})", "", hits, "",
+                  "| η0 (mPa·s) | γ̇ (1/s) | n | median | quartiles | "
+                  + " | ".join(f"{lab.replace('_', ' ')} | inside" for lab in labels) + " |",
+                  "|" + "---|" * (5 + 2 * len(labels))]
+        for g in d["groups"]:
+            cells = [f"{g['outer_viscosity_mpas']:g}", f"{g['shear_rate_per_s']:.3g}", str(g["n"]),
+                     f"{g['median']:.4g}", f"{g['q25']:.4g} – {g['q75']:.4g}"]
+            for lab in labels:
+                p = g.get(f"predicted_{lab}")
+                inside = g.get(f"inside_{lab}")
+                cells += [_fmt(p if p is None else float(f"{p:.4g}")),
+                          "–" if inside is None else ("yes" if inside else "no")]
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+    return lines
+
+
 _KEY_NUMBERS = {
     "trajectory": _trajectory_numbers,
     "staircase": _sweep_numbers,
@@ -216,6 +291,7 @@ _KEY_NUMBERS = {
     "calibration": _calibration_numbers,
     "calibration_sensitivity": _calibration_sensitivity_numbers,
     "comparison": _comparison_numbers,
+    "thresholds": _thresholds_numbers,
 }
 
 
@@ -378,6 +454,8 @@ def report_text(ctx, files: list) -> str:
         # report needs
         from pipeline.calibration.sensitivity import sensitivity_table
         lines += sensitivity_table({"rows": sensitivity_rows(ctx.results["sensitivity"])})
+    elif scene.compute == "tank_treading":
+        lines += tank_treading_tables(key_numbers(ctx))
     else:
         lines += _md_numbers(key_numbers(ctx))
     lines += ["", "## Files", ""] + [f"- `{f}`" for f in files]
@@ -388,4 +466,5 @@ def report_text(ctx, files: list) -> str:
 
 __all__ = ["regime_labels", "staircase_numbers", "hysteresis_numbers", "key_numbers",
            "sensitivity_rows", "sensitivity_numbers", "calibration_choice", "coexistence",
-           "report_text"]
+           "report_text", "experiment_stages", "tank_treading_numbers", "tank_treading_tables",
+           "PREDICTED"]

@@ -1,0 +1,99 @@
+"""The figures of the experiment computes: threshold stresses against the outer viscosity
+(log–log), and tank-treading frequency and inclination against the shear rate with the
+measurements beside the predictions (all points faint, each group's median with its
+quartiles)."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.scenes.figure_style import pyplot, save_scene_figure
+from pipeline.scenes.report import experiment_stages
+
+#: one colour and line per coefficient set, the same in every figure
+SET_STYLES = {"calibrated": {"color": "#228833", "ls": "-", "label": "calibrated"},
+              "fixed_fits": {"color": "#4477aa", "ls": "--", "label": "fixed fits"}}
+_TT_LABELS = {"tank_treading_frequency": (r"$f/\dot\gamma$ (revolutions of a material point per unit strain)",
+                                          "f_over_shear_rate"),
+              "inclination_angle": (r"$\langle\theta\rangle$ (deg)", "theta_mean_deg")}
+
+
+def fig_thresholds(ctx, folder: Path, written: list) -> None:
+    """τ_tb and τ_tt (Pa) against η0 (mPa·s), log–log, one colour per coefficient set."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6.0, 4.2))
+    for label, t in experiment_stages(ctx.results, "thresholds").items():
+        st = SET_STYLES[label]
+        eta = np.asarray(t["outer_viscosity_mpas"], dtype=float)
+        for kind, marker in (("tb", "v"), ("tt", "^")):
+            tau = np.array([np.nan if v is None else v for v in t[f"tau_{kind}_Pa"]], dtype=float)
+            ax.loglog(eta, tau, marker=marker, color=st["color"], ls=st["ls"],
+                      label=f"{st['label']}: τ_{kind} ({'tumbling ends' if kind == 'tb' else 'tank-treading begins'})")
+    ax.set_xlabel(r"outer viscosity $\eta_0$ (mPa·s)")
+    ax.set_ylabel(r"threshold shear stress $\tau = \eta_0\dot\gamma$ (Pa)")
+    ax.set_title(f"thresholds (η_in = {ctx.scene.model.inner_viscosity:g} mPa·s)", fontsize=9)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    save_scene_figure(ctx, fig, folder, "thresholds", written)
+
+
+def fig_tank_treading(ctx, folder: Path, written: list) -> None:
+    """Per measured quantity (or the curves alone without data): one panel per η0 with the
+    predicted curve of each set and the measurements."""
+    sets = experiment_stages(ctx.results, "tank_treading")
+    data = ctx.scene.data
+    quantities = [d["quantity"] for d in data] or ["tank_treading_frequency", "inclination_angle"]
+    for quantity in dict.fromkeys(quantities):
+        files = [d for d in data if d["quantity"] == quantity]
+        etas = sorted({e for d in files for e in d["points"]["outer_viscosity_mpas"]}) or \
+            list(next(iter(sets.values()))["outer_viscosity_mpas"])
+        _tank_treading_panels(ctx, folder, written, quantity, etas, sets, files)
+
+
+def _tank_treading_panels(ctx, folder, written, quantity, etas, sets, files) -> None:
+    plt = pyplot()
+    ylabel, key = _TT_LABELS[quantity]
+    n = len(etas)
+    cols = min(n, 2)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 3.6 * rows), squeeze=False, sharey=True)
+    for ax, eta in zip(axes.ravel(), etas):
+        for label, t in sets.items():
+            st = SET_STYLES[label]
+            k = int(np.argmin(np.abs(np.asarray(t["outer_viscosity_mpas"], dtype=float) - eta)))
+            if not math.isclose(float(t["outer_viscosity_mpas"][k]), eta, rel_tol=1e-9):
+                continue
+            ax.semilogx(t["shear_rate_per_s"], np.asarray(t["curves"][key], dtype=float)[k], color=st["color"],
+                        ls=st["ls"], label=f"{st['label']} (model)")
+        for d in files:
+            _measurements(ax, d, eta)
+        ax.set_title(f"η0 = {eta:g} mPa·s", fontsize=9)
+        ax.set_xlabel(r"shear rate $\dot\gamma$ (s$^{-1}$)")
+        ax.grid(alpha=0.3, which="both")
+    for ax in axes[:, 0]:
+        ax.set_ylabel(ylabel, fontsize=8)
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    axes.ravel()[0].legend(fontsize=7)
+    fig.tight_layout()
+    save_scene_figure(ctx, fig, folder, f"tank_treading_{key}", written)
+
+
+def _measurements(ax, d: dict, eta: float) -> None:
+    """All points of the file at η0 faint, each group's median with its quartiles."""
+    pts = d["points"]
+    sel = np.asarray(pts["outer_viscosity_mpas"]) == eta
+    ax.plot(np.asarray(pts["shear_rate_per_s"])[sel], np.asarray(pts["values"])[sel], ".", color="0.6",
+            ms=3, alpha=0.5, label=f"{d['name']}: measurements")
+    g = [x for x in d["groups"] if x["outer_viscosity_mpas"] == eta]
+    if g:
+        x = np.array([x["shear_rate_per_s"] for x in g])
+        med = np.array([x["median"] for x in g])
+        err = np.array([[m - x["q25"] for m, x in zip(med, g)], [x["q75"] - m for m, x in zip(med, g)]])
+        ax.errorbar(x, med, yerr=err, fmt="s", color="k", ms=4, capsize=2, label="median and quartiles")
+
+
+__all__ = ["fig_thresholds", "fig_tank_treading", "SET_STYLES"]
