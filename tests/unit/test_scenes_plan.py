@@ -33,6 +33,10 @@ EXPECTED = {
     "staircase_F0": ("fixed", "none", ["sweep", "outputs"]),
     "trajectories_F0": ("fixed", "none", ["trajectory", "outputs"]),
     "transitions": ("deformable", "fixed_fits", ["transitions", "outputs"]),
+    "thresholds": ("deformable", "shipped", ["potentials", "thresholds_calibrated", "thresholds_fixed_fits",
+                                             "outputs"]),
+    "experiments_tank_treading": ("deformable", "shipped", ["potentials", "tank_treading_calibrated",
+                                                            "tank_treading_fixed_fits", "outputs"]),
 }
 
 
