@@ -24,6 +24,21 @@ BASE = json.loads(BASELINE.read_text())
 QUICK = ("return_map_1to1", "trajectories_F0", "physical_units", "lock_window_1to1",
          "deformable_phase_lag")
 RTOL = 1e-6
+#: key numbers that hash the source code (as cache keys do): they change with any edit of
+#: the code they hash, by design, so they are not behaviour
+SOURCE_HASHES = ("calibration.code_sha256",)
+
+
+def without_source_hashes(numbers: dict) -> dict:
+    out = json.loads(json.dumps(numbers))
+    for path in SOURCE_HASHES:
+        *parents, leaf = path.split(".")
+        d = out
+        for k in parents:
+            d = d.get(k, {}) if isinstance(d, dict) else {}
+        if isinstance(d, dict):
+            d.pop(leaf, None)
+    return out
 
 
 def run_json(*args) -> dict:
@@ -57,4 +72,5 @@ def test_plan_unchanged(fresh, name):
     for n in sorted(BASE) if n not in LONG_SCENES])
 def test_key_numbers_unchanged(fresh, name):
     result = run_json("run", scene_path(name), "--no-progress")
-    assert close(result["summary_numbers"], BASE[name]["summary_numbers"], RTOL) == []
+    assert close(without_source_hashes(result["summary_numbers"]),
+                 without_source_hashes(BASE[name]["summary_numbers"]), RTOL) == []
