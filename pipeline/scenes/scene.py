@@ -81,21 +81,14 @@ def load_scene(path, resolution: str | None = None) -> Scene:
     model = choose_model(c, raw, compute, axes)
     check_swept_axes(c, compute, model, axes)
     data = parse_data(c, raw)
-    if data and not has_physical_units(model, axes, compute):
-        c.fail("data", "measured data go with a scene in physical units: compute = \"tank_treading\" "
-                       "(or physical.* inputs)")
+    if data and compute not in EXPERIMENT_COMPUTES:
+        c.fail("data", "measured data are set beside the predictions of compute = \"tank_treading\" "
+                       "(f/γ̇ and ⟨θ⟩ in the data's own units); compute = "
+                       f"{show_value(compute)} predicts no measured quantity in those terms")
     task = parse_task(c, raw, compute, model, axes, continuation, accuracy, data)
     output = parse_output(c, raw, name, compute, model, axes, continuation)
     return Scene(path, name, summary, compute, model, accuracy, axes, continuation, res,
                  sweep_options, task, output, text, data)
-
-
-def has_physical_units(model: ModelSpec, axes: list, compute: str) -> bool:
-    """Whether a scene speaks in physical units (s⁻¹, mPa·s): an experiment compute, a
-    physical input, or a sweep axis in physical units — the scenes measured data can join."""
-    return (compute in EXPERIMENT_COMPUTES or model.physical_shear_rate is not None
-            or model.outer_viscosity is not None and "eta_in" in model.units
-            or any(a.units in ("1/s", "mPa·s") for a in axes))
 
 
 # --- bundled scenes -------------------------------------------------------------------
@@ -115,4 +108,4 @@ def find_scene(text: str) -> Path:
     raise SceneError(f"{text}: no such scene file (bundled scenes: {names})")
 
 
-__all__ = ["Scene", "load_scene", "bundled_scenes", "find_scene", "has_physical_units"]
+__all__ = ["Scene", "load_scene", "bundled_scenes", "find_scene"]

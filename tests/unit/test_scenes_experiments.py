@@ -109,10 +109,10 @@ def test_tank_treading_scene_errors_name_the_key(tmp_path, edit, where):
         load_scene(scene(tmp_path, text))
 
 
-def test_data_need_a_scene_in_physical_units(tmp_path):
+def test_data_go_with_a_compute_that_predicts_them(tmp_path):
     text = ('compute = "trajectory"\n[model]\nkind = "fixed"\nU_e = 0.7\n'
             '[data]\nfiles = ["fischer2015_tank_treading_frequency.csv"]\n')
-    with pytest.raises(SceneError, match="physical units"):
+    with pytest.raises(SceneError, match="predicts no measured quantity"):
         load_scene(scene(tmp_path, text))
 
 
