@@ -238,11 +238,10 @@ def _calibration_sensitivity_stages(scene: Scene, coeff_inputs: list, coeff: str
     """The stages of compute = 'calibration_sensitivity' (after the coefficient stage)."""
     t = scene.task
     out = []
-    t = scene.task
     out.append(StageSpec("sensitivity", "calibration_sensitivity",
-                            f"calibrate the one-at-a-time variants around the {t['preset']} mesh preset "
-                            f"(branch, N, local area, patch diameter; mesh work) and the transitions each "
-                            f"F2 construction gives (eta_in* = {t['eta_in']:g}, {t['potential']})", dict(t)))
+                         f"calibrate the one-at-a-time variants around the {t['preset']} mesh preset "
+                         f"(branch, N, local area, patch diameter; mesh work) and the transitions each "
+                         f"F2 construction gives (eta_in* = {t['eta_in']:g}, {t['potential']})", dict(t)))
     return out
 
 
@@ -250,13 +249,12 @@ def _trajectory_stages(scene: Scene, coeff_inputs: list, coeff: str) -> list:
     """The stages of compute = 'trajectory' (after the coefficient stage)."""
     m, acc, t, mdesc = scene.model, scene.accuracy, scene.task, scene.model.detail
     out = []
-    t = scene.task
     n = len(t["values"]) if t["values"] else 1
     out.append(StageSpec("trajectory", "trajectory",
-                            f"integrate {n} trajectory(ies) to t̃ = {t['t_end']:g} with "
-                            f"{t['samples']} samples and classify each ({mdesc})",
-                            {"model": m.key_params(), "task": t, "accuracy": acc["accuracy"],
-                             "extensions": acc["extensions"]}, coeff_inputs))
+                         f"integrate {n} trajectory(ies) to t̃ = {t['t_end']:g} with "
+                         f"{t['samples']} samples and classify each ({mdesc})",
+                         {"model": m.key_params(), "task": t, "accuracy": acc["accuracy"],
+                          "extensions": acc["extensions"]}, coeff_inputs))
     return out
 
 
@@ -268,9 +266,9 @@ def _sweep_stages(scene: Scene, coeff_inputs: list, coeff: str) -> list:
     what = "frequency staircase" if scene.compute == "staircase" else "regime map"
     if m.closed_form:
         out.append(StageSpec("ks_closed_form", "ks_closed_form",
-                                f"{what} over {_grid_text(axes)}: no barrier, so the "
-                                f"Keller–Skalak closed form gives every point exactly (no integration)",
-                                {"model": m.key_params(), "axes": [a.as_dict() for a in axes]}))
+                             f"{what} over {_grid_text(axes)}: no barrier, so the "
+                             f"Keller–Skalak closed form gives every point exactly (no integration)",
+                             {"model": m.key_params(), "axes": [a.as_dict() for a in axes]}))
     else:
         dirs = {"none": [None], "up": ["up"], "down": ["down"], "both": ["up", "down"]}[scene.continuation]
         for d in dirs:
@@ -285,16 +283,16 @@ def _sweep_stages(scene: Scene, coeff_inputs: list, coeff: str) -> list:
             if opts["early_stop"] and acc["settle_tol"] > 0:
                 how += f"; a point stops once its return map repeats to {acc['settle_tol']:g} rad"
             out.append(StageSpec(name, "sweep",
-                                    f"{what}: classify {_grid_text(axes)} points ({mdesc}){how}; "
-                                    f"resumable (finished chunks kept on disk)",
-                                    _sweep_stage_params(scene, axes, d), list(coeff_inputs)))
+                                 f"{what}: classify {_grid_text(axes)} points ({mdesc}){how}; "
+                                 f"resumable (finished chunks kept on disk)",
+                                 _sweep_stage_params(scene, axes, d), list(coeff_inputs)))
     if any(p in scene.output["plots"] for p in ("swinging", "tumbling")):
         out.append(StageSpec("transitions", "transitions",
-                                "γ̇*_tb and γ̇*_tt (root finding on the section maps) to put "
-                                "the swinging and tumbling statistics on γ̇*/γ̇*_tt and γ̇*/γ̇*_tb",
-                                {"model": m.key_params(), "axes": [],
-                                 "tol": acc["transition_tol"], "map": acc["map"],
-                                 "brackets": {}, "finite_run": False}, list(coeff_inputs)))
+                             "γ̇*_tb and γ̇*_tt (root finding on the section maps) to put "
+                             "the swinging and tumbling statistics on γ̇*/γ̇*_tt and γ̇*/γ̇*_tb",
+                             {"model": m.key_params(), "axes": [],
+                              "tol": acc["transition_tol"], "map": acc["map"],
+                              "brackets": {}, "finite_run": False}, list(coeff_inputs)))
     return out
 
 
@@ -302,16 +300,15 @@ def _transitions_stages(scene: Scene, coeff_inputs: list, coeff: str) -> list:
     """The stages of compute = 'transitions' (after the coefficient stage)."""
     m, acc, t, mdesc = scene.model, scene.accuracy, scene.task, scene.model.detail
     out = []
-    t = scene.task
     n = len(scene.axes[0].values) if scene.axes else 1
     out.append(StageSpec("transitions", "transitions",
-                            f"γ̇*_tb and γ̇*_tt at {n} viscosity value(s) by root finding on the "
-                            f"section maps (saddle-nodes, to ±{t['tol']:g}; {mdesc})",
-                            {"model": m.key_params(), "axes": [a.as_dict() for a in scene.axes],
-                             "tol": t["tol"], "map": acc["map"],
-                             "brackets": {"TB": t["bracket_tb"], "TT": t["bracket_tt"]},
-                             "finite_run": t["finite_run"], "accuracy": acc["accuracy"]},
-                            list(coeff_inputs)))
+                         f"γ̇*_tb and γ̇*_tt at {n} viscosity value(s) by root finding on the "
+                         f"section maps (saddle-nodes, to ±{t['tol']:g}; {mdesc})",
+                         {"model": m.key_params(), "axes": [a.as_dict() for a in scene.axes],
+                          "tol": t["tol"], "map": acc["map"],
+                          "brackets": {"TB": t["bracket_tb"], "TT": t["bracket_tt"]},
+                          "finite_run": t["finite_run"], "accuracy": acc["accuracy"]},
+                         list(coeff_inputs)))
     return out
 
 
@@ -319,21 +316,20 @@ def _lock_window_stages(scene: Scene, coeff_inputs: list, coeff: str) -> list:
     """The stages of compute = 'lock_window' (after the coefficient stage)."""
     m, acc, t = scene.model, scene.accuracy, scene.task
     out = []
-    t = scene.task
     p, q = t["ratio"]
     out.append(StageSpec("lock_window", "lock_window",
-                            f"edges of the {p}:{q} window in U_e within {t['bracket']} by root "
-                            f"finding on the return map (saddle-nodes, to ±{t['tol']:g})"
-                            + ("; count checks next to each edge" if t["check"] else "")
-                            + ("; coexisting branches" if t["branches"] else ""),
-                            {"model": m.key_params(), "task": t, "map": acc["map"]}))
+                         f"edges of the {p}:{q} window in U_e within {t['bracket']} by root "
+                         f"finding on the return map (saddle-nodes, to ±{t['tol']:g})"
+                         + ("; count checks next to each edge" if t["check"] else "")
+                         + ("; coexisting branches" if t["branches"] else ""),
+                         {"model": m.key_params(), "task": t, "map": acc["map"]}))
     if t["figure_points"] > 0:
         lo, hi = t["bracket"]
         ax = Axis("x", "U_e", "reduced", np.linspace(lo, hi, t["figure_points"]).tolist(), "linear")
         out.append(StageSpec("sweep", "sweep",
-                                f"rotation number at {t['figure_points']} U_e across the bracket "
-                                f"(for the figure; set lock_window.figure_points = 0 to skip)",
-                                _sweep_stage_params(scene, [ax], None)))
+                             f"rotation number at {t['figure_points']} U_e across the bracket "
+                             f"(for the figure; set lock_window.figure_points = 0 to skip)",
+                             _sweep_stage_params(scene, [ax], None)))
     return out
 
 
@@ -341,13 +337,12 @@ def _return_map_stages(scene: Scene, coeff_inputs: list, coeff: str) -> list:
     """The stages of compute = 'return_map' (after the coefficient stage)."""
     m, acc, t, mdesc = scene.model, scene.accuracy, scene.task, scene.model.detail
     out = []
-    t = scene.task
     out.append(StageSpec("return_map", "return_map",
-                            f"the θ-section map φ_n → φ_(n+1) at {len(t['values'])} value(s) of "
-                            f"{t['vary']}: the exact map on {t['map_points']} starts and an orbit "
-                            f"of {t['crossings']} crossings ({mdesc})",
-                            {"model": m.key_params(), "task": t, "accuracy": acc["accuracy"],
-                             "map": acc["map"]}, list(coeff_inputs)))
+                         f"the θ-section map φ_n → φ_(n+1) at {len(t['values'])} value(s) of "
+                         f"{t['vary']}: the exact map on {t['map_points']} starts and an orbit "
+                         f"of {t['crossings']} crossings ({mdesc})",
+                         {"model": m.key_params(), "task": t, "accuracy": acc["accuracy"],
+                          "map": acc["map"]}, list(coeff_inputs)))
     return out
 
 
@@ -355,22 +350,21 @@ def _comparison_stages(scene: Scene, coeff_inputs: list, coeff: str) -> list:
     """The stages of compute = 'comparison' (after the coefficient stage)."""
     m, acc, t = scene.model, scene.accuracy, scene.task
     out = []
-    t = scene.task
     out.append(StageSpec("comparison", "comparison",
-                            f"γ̇*_tb, γ̇*_tt, TT frequency and swinging amplitude at γ̇* = "
-                            f"{', '.join(f'{g:g}' for g in t['shear_rates'])} for the "
-                            f"{coeff} set and the fixed fits (deformable model)",
-                            {"model": m.key_params(), "task": t, "accuracy": acc["accuracy"],
-                             "map": acc["map"], "extensions": acc["extensions"]},
-                            list(coeff_inputs)))
+                         f"γ̇*_tb, γ̇*_tt, TT frequency and swinging amplitude at γ̇* = "
+                         f"{', '.join(f'{g:g}' for g in t['shear_rates'])} for the "
+                         f"{coeff} set and the fixed fits (deformable model)",
+                         {"model": m.key_params(), "task": t, "accuracy": acc["accuracy"],
+                          "map": acc["map"], "extensions": acc["extensions"]},
+                         list(coeff_inputs)))
     if scene.axes:
         for label in ("calibrated", "fixed_fits"):
             out.append(StageSpec(f"sweep_{label}", "sweep",
-                                    f"frequency curve over {_grid_text(scene.axes)} with the "
-                                    f"{'calibrated' if label == 'calibrated' else 'fixed-fit'} "
-                                    f"coefficients (for the figures)",
-                                    dict(_sweep_stage_params(scene, scene.axes, None), set=label),
-                                    list(coeff_inputs) if label == "calibrated" else []))
+                                 f"frequency curve over {_grid_text(scene.axes)} with the "
+                                 f"{'calibrated' if label == 'calibrated' else 'fixed-fit'} "
+                                 f"coefficients (for the figures)",
+                                 dict(_sweep_stage_params(scene, scene.axes, None), set=label),
+                                 list(coeff_inputs) if label == "calibrated" else []))
     return out
 
 
