@@ -16,6 +16,8 @@ UNIT_SUFFIXES = (("_per_s", "1/s"), ("_mpas", "mPa·s"), ("_Pa", "Pa"), ("_deg",
 
 def unit_of(key: str) -> str:
     """The unit a key's suffix names ('' when it names none, e.g. a reduced quantity)."""
+    if key == "seconds":
+        return "s"
     for suffix, unit in UNIT_SUFFIXES:
         if key.endswith(suffix):
             return unit
