@@ -14,7 +14,15 @@ from pipeline.outputs import save_figure
 
 
 REGIME_COLORS = {"TT": "#4477aa", "TB": "#ee6677", "1:1": "#228833", "locked": "#ccbb44",
-                 "intermittent": "#aaaaaa", "failed": "#000000"}
+                 "intermittent": "#d9d9d9", "failed": "#000000"}
+#: one fixed colour per locked ratio f_θ : f_φ = p : q, the same in every figure; a ratio
+#: not listed takes one of _OTHER_RATIO_COLORS chosen by p and q (never the greys of
+#: "intermittent" nor the TT/TB colours)
+LOCKED_COLORS = {"1:1": "#228833", "2:1": "#ccbb44", "3:1": "#aa3377", "4:1": "#009988", "5:1": "#882255",
+                 "6:1": "#ee7733", "7:1": "#332288", "8:1": "#999933", "1:2": "#66ccee", "1:3": "#994f00",
+                 "1:4": "#88ccee", "3:2": "#cc6677", "2:3": "#117733", "4:3": "#ddaa33", "3:4": "#6699cc",
+                 "5:2": "#aa4499", "5:3": "#44aa99", "9:1": "#e69f00", "10:1": "#56b4e9", "11:1": "#8c510a",
+                 "12:1": "#f0e442", "1:5": "#762a83", "1:6": "#35978f", "3:10": "#b2182b"}
 
 
 # --- figures --------------------------------------------------------------------------
@@ -55,9 +63,26 @@ def wrap_angle(a):
     modulo π (the cell is symmetric under θ → θ + π, the membrane under φ → φ + π)."""
     return (np.asarray(a, dtype=float) + 0.5 * math.pi) % math.pi - 0.5 * math.pi
 
+_OTHER_RATIO_COLORS = ("#e69f00", "#56b4e9", "#009e73", "#f0e442", "#0072b2", "#d55e00", "#cc79a7",
+                       "#8c510a", "#35978f", "#762a83", "#b2182b")
+
 
 def regime_group(label: str) -> str:
     return label if label in REGIME_COLORS else "locked p:q"
+
+
+def regime_color(label: str) -> str:
+    """The colour of a regime label (TT, TB, intermittent, failed, or a ratio "p:q"): fixed,
+    so a regime looks the same in every figure."""
+    if label in LOCKED_COLORS:
+        return LOCKED_COLORS[label]
+    if label in REGIME_COLORS:
+        return REGIME_COLORS[label]
+    try:
+        p, q = (int(v) for v in label.split(":"))
+    except ValueError:
+        return REGIME_COLORS["failed"]
+    return _OTHER_RATIO_COLORS[(7 * p + 3 * q) % len(_OTHER_RATIO_COLORS)]
 
 
 def theta_fraction(tree) -> np.ndarray:
@@ -81,12 +106,12 @@ def theta_fraction(tree) -> np.ndarray:
 
 
 def regime_scatter(ax, x, y, labels, annotate=True):
-    groups = np.array([regime_group(str(lab)) for lab in labels], dtype=object)
-    for g in ("TT", "intermittent", "locked p:q", "1:1", "TB", "failed"):
-        sel = groups == g
+    names = np.array([str(lab) for lab in labels], dtype=object)
+    ratios = sorted({n for n in names if ":" in n}, key=lambda r: tuple(int(v) for v in r.split(":")))
+    for g in ["TT", "intermittent"] + ratios + ["TB", "failed"]:
+        sel = names == g
         if sel.any():
-            color = REGIME_COLORS.get(g, REGIME_COLORS["locked"])
-            ax.plot(x[sel], y[sel], ".", ms=4, color=color, label=g)
+            ax.plot(x[sel], y[sel], ".", ms=4, color=regime_color(g), label=g)
     if annotate:  # name the plateaus of at least 3 points
         i = 0
         while i < len(labels):
@@ -100,4 +125,4 @@ def regime_scatter(ax, x, y, labels, annotate=True):
 
 
 __all__ = ["REGIME_COLORS", "pyplot", "axis_label", "is_log_spaced", "save_scene_figure",
-           "wrap_angle", "regime_group", "theta_fraction", "regime_scatter"]
+           "wrap_angle", "regime_group", "regime_color", "theta_fraction", "regime_scatter", "LOCKED_COLORS"]

@@ -8,7 +8,7 @@ from matplotlib.colors import ListedColormap
 from matplotlib.patches import Patch
 
 from pipeline.calibration.comparison import finite_or_none as _finite
-from pipeline.scenes.figure_style import (REGIME_COLORS, axis_label, is_log_spaced, pyplot, regime_scatter,
+from pipeline.scenes.figure_style import (axis_label, is_log_spaced, pyplot, regime_color, regime_scatter,
                                           save_scene_figure, theta_fraction, wrap_angle)
 from pipeline.scenes.report import regime_labels
 
@@ -165,36 +165,21 @@ def fig_branches(ctx, folder, written, sweeps):
 def fig_regime_map(ctx, folder, written, name, t):
     plt = pyplot()
     labels = regime_labels(t).astype(str)
-    # the most frequent locked ratios get their own colour; the rest are "other p:q"
-    locked, counts = np.unique([x for x in labels.ravel() if ":" in x and x != "1:1"],
-                               return_counts=True)
-    keep = set(locked[np.argsort(-counts)][:6].tolist()) | {"1:1"}
-    labels = np.where(np.char.find(labels, ":") >= 0,
-                      np.where(np.isin(labels, list(keep)), labels, "other p:q"), labels)
+    # every locked ratio keeps its own fixed colour (figure_style.regime_color), named in the legend
     order = ["TT", "TB", "intermittent", "1:1"]
     present = set(labels.ravel().tolist())
     cats = [c for c in order if c in present] + sorted(
-        (c for c in present if c not in order and c != "other p:q"),
-        key=lambda r: tuple(int(v) for v in r.split(":"))) + \
-        (["other p:q"] if "other p:q" in present else []) + (["failed"] if "failed" in present else [])
+        (c for c in present if ":" in c and c not in order),
+        key=lambda r: tuple(int(v) for v in r.split(":"))) + (["failed"] if "failed" in present else [])
     index = {c: i for i, c in enumerate(cats)}
     grid = np.vectorize(index.get)(labels).astype(float)
-    pool = ["#ccbb44", "#aa3377", "#66ccee", "#bbbbbb", "#994f00", "#332288"]
-    colors, k = [], 0
-    for c in cats:
-        if c in REGIME_COLORS and c != "locked":
-            colors.append(REGIME_COLORS[c])
-        elif c == "other p:q":
-            colors.append("#dddd88")
-        else:
-            colors.append(pool[k % len(pool)])
-            k += 1
+    colors = [regime_color(c) for c in cats]
     x = np.asarray(t["coords"][t["axes"][0]], dtype=float)
     y = np.asarray(t["coords"][t["axes"][1]], dtype=float)
     fig, ax = plt.subplots(figsize=(7, 5))
     ax.pcolormesh(x, y, grid.T, cmap=ListedColormap(colors), vmin=-0.5, vmax=len(cats) - 0.5,
                   shading="nearest")
-    ax.legend([Patch(color=colors[i]) for i in range(len(cats))], cats, fontsize=7, ncol=4,
+    ax.legend([Patch(color=colors[i]) for i in range(len(cats))], cats, fontsize=7, ncol=6,
               loc="upper center", bbox_to_anchor=(0.5, -0.15))
     if is_log_spaced(t, 0):
         ax.set_xscale("log")
