@@ -51,6 +51,8 @@ def format_cell(value) -> str:
         return "yes" if value else "no"
     if isinstance(value, float):
         return f"{value:.6g}"
+    if isinstance(value, dict):
+        return ", ".join(f"{k} {format_cell(v)}" for k, v in value.items())
     if isinstance(value, list):
         if len(value) == 2 and all(isinstance(v, int) and not isinstance(v, bool) for v in value):
             return f"{value[0]}:{value[1]}"

@@ -176,7 +176,8 @@ def print_cache_list(result) -> None:
 
 
 #: the stage names a plan gives (pipeline.scenes.build_stages), and so the names entries carry
-STAGE_NAMES = ("calibration", "comparison", "ks_closed_form", "lock_window", "outputs", "potentials",
+STAGE_NAMES = ("calibration", "comparison", "ks_closed_form", "lock_window", "outputs", "population",
+               "population_calibrated", "population_fixed_fits", "potentials",
                "return_map", "sensitivity", "sweep", "sweep_calibrated", "sweep_down", "sweep_fixed_fits",
                "sweep_up", "tank_treading", "tank_treading_calibrated", "tank_treading_fixed_fits",
                "thresholds", "thresholds_calibrated", "thresholds_fixed_fits", "trajectory", "transitions")

@@ -15,12 +15,14 @@ viscosity, and tank-treading frequency and inclination over the shear rate.
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor, as_completed
 
 import numpy as np
 
 from pipeline.experiments.cell import CellParameters
 from reduced_model.coefficients import CoefficientSet
-from reduced_model.searches import MapSettings, transitions
+from reduced_model.searches import MapSettings, TransitionNotFound, transition
 from reduced_model.simulate import Accuracy
 from reduced_model.sweeps import REGIME_NAMES, sweep
 
@@ -33,36 +35,96 @@ def _finite(v):
     return float(v) if v is not None and math.isfinite(v) else None
 
 
+def search_one(model, kind: str, tol: float = 1e-5, settings: MapSettings = MapSettings()):
+    """The transition ``kind`` ('TB' or 'TT') of ``model``: the Transition, or the reason
+    (a str) when the search finds none. Module-level, so that a Dask task can name it."""
+    try:
+        return transition(model, kind, tol, None, settings)
+    except TransitionNotFound as exc:
+        return str(exc)
+
+
+def search_transitions(tasks, tol: float = 1e-5, settings: MapSettings = MapSettings(),
+                       workers: int | None = None, progress=None, finished=None) -> list:
+    """The transition search of every (model, kind) of ``tasks`` (kind 'TB' or 'TT'), in a
+    pool of ``workers`` threads (default: os.cpu_count()). The section-map kernels release
+    the GIL (nogil), so the searches run in parallel; each is the same computation as
+    alone, so the numbers do not depend on the number of threads. Returns, in the order of
+    ``tasks``, the :class:`~reduced_model.searches.Transition` or, where the search found no
+    such transition, the reason (a str). ``progress(done, total)`` after each search, and
+    ``finished(i)`` with the index of the task that finished."""
+    tasks = list(tasks)
+    workers = max(1, int(workers or os.cpu_count() or 1))
+    out = [None] * len(tasks)
+
+    def one(i):
+        model, kind = tasks[i]
+        return i, search_one(model, kind, tol, settings)
+
+    def report(k, i):
+        if finished is not None:
+            finished(i)
+        if progress is not None:
+            progress(k + 1, len(tasks))
+
+    if workers == 1 or len(tasks) <= 1:
+        for i in range(len(tasks)):
+            out[i] = one(i)[1]
+            report(i, i)
+        return out
+    pool = ThreadPoolExecutor(max_workers=min(workers, len(tasks)))
+    try:
+        futures = [pool.submit(one, i) for i in range(len(tasks))]
+        for k, fut in enumerate(as_completed(futures)):
+            i, value = fut.result()
+            out[i] = value
+            report(k, i)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+    return out
+
+
 def threshold_stresses(coefficients: CoefficientSet, outer_viscosities_mpas, cell: CellParameters = CellParameters(),
                        potential: str = "F0", tol: float = 1e-5, settings: MapSettings = MapSettings(),
-                       progress=None) -> dict:
+                       progress=None, workers: int | None = None) -> dict:
     """τ_tb, τ_tt (Pa) and γ̇_tb, γ̇_tt (s⁻¹) at each η0 (mPa·s), with γ̇*_tb, γ̇*_tt, η_in*
     and, where a search found no transition, its reason (``missing``: {index: {kind: why}}).
 
-    Lists, one entry per η0, None where not found. ``progress(i, n)`` after each η0."""
+    Lists, one entry per η0, None where not found. The 2 × len(η0) searches run in a pool
+    of ``workers`` threads (:func:`search_transitions`); ``progress(i, n)`` each time both
+    searches of one more η0 are done (in the order they finish)."""
     etas = [float(e) for e in outer_viscosities_mpas]
     out = {k: [] for k in THRESHOLD_KEYS}
     out.update(reduced_shear_rate_tb=[], reduced_shear_rate_tt=[], reduced_inner_viscosity=[],
                uncertainty_tb=[], uncertainty_tt=[])
     missing = {}
     stress = cell.stress_unit_pa()
-    for i, eta0 in enumerate(etas):
-        model = cell.model(coefficients, eta0, potential=potential)
-        found = transitions(model, tol, settings)
+    models = [cell.model(coefficients, eta0, potential=potential) for eta0 in etas]
+    pending, done = [2] * len(etas), []
+
+    def finished(task):
+        pending[task // 2] -= 1
+        if pending[task // 2] == 0:
+            done.append(task // 2)
+            if progress is not None:
+                progress(len(done), len(etas))
+
+    found = search_transitions([(m, kind) for m in models for kind in ("TB", "TT")], tol, settings,
+                               workers, finished=finished)
+    for i, (eta0, model) in enumerate(zip(etas, models)):
         out["outer_viscosity_mpas"].append(eta0)
         out["reduced_inner_viscosity"].append(model.eta_in)
         tau_unit = cell.time_unit_s(eta0)
-        for kind in ("tb", "tt"):
-            t = found.get(kind.upper())
+        for j, kind in enumerate(("tb", "tt")):
+            t = found[2 * i + j]
+            if isinstance(t, str):
+                missing.setdefault(i, {})[kind.upper()] = t
+                t = None
             g = t.shear_rate if t is not None else None
             out[f"reduced_shear_rate_{kind}"].append(_finite(g))
             out[f"shear_rate_{kind}_per_s"].append(_finite(g / tau_unit) if g is not None else None)
             out[f"tau_{kind}_Pa"].append(_finite(g * stress) if g is not None else None)
             out[f"uncertainty_{kind}"].append(_finite(t.uncertainty) if t is not None else None)
-        if "missing" in found:
-            missing[i] = found["missing"]
-        if progress is not None:
-            progress(i + 1, len(etas))
     out["missing"] = missing
     out["units"] = {"outer_viscosity_mpas": "mPa·s", "tau_tb_Pa": "Pa", "tau_tt_Pa": "Pa",
                     "shear_rate_tb_per_s": "1/s", "shear_rate_tt_per_s": "1/s",
@@ -101,4 +163,4 @@ def tank_treading_of_models(models: list, rates: np.ndarray, accuracy: Accuracy 
                       "theta_mean_deg": "deg", "theta_amplitude_deg": "deg (peak to peak)"}}
 
 
-__all__ = ["threshold_stresses", "tank_treading", "tank_treading_of_models", "THRESHOLD_KEYS"]
+__all__ = ["threshold_stresses", "search_transitions", "search_one", "tank_treading", "tank_treading_of_models", "THRESHOLD_KEYS"]

@@ -96,4 +96,35 @@ def _measurements(ax, d: dict, eta: float) -> None:
         ax.errorbar(x, med, yerr=err, fmt="s", color="k", ms=4, capsize=2, label="median and quartiles")
 
 
-__all__ = ["fig_thresholds", "fig_tank_treading", "SET_STYLES"]
+def fig_population(ctx, folder: Path, written: list) -> None:
+    """Histograms of τ_tb and τ_tt (Pa, log-spaced bins) over the sampled cells, one panel
+    per η0, one colour per coefficient set; the single cell's values as vertical lines."""
+    plt = pyplot()
+    sets = experiment_stages(ctx.results, "population")
+    etas = list(next(iter(sets.values()))["by_outer_viscosity"])
+    fig, axes = plt.subplots(len(etas), 2, figsize=(9.0, 3.2 * len(etas)), squeeze=False)
+    for row, eta in zip(axes, etas):
+        for ax, kind in zip(row, ("tb", "tt")):
+            for label, t in sets.items():
+                st = SET_STYLES[label]
+                e = t["by_outer_viscosity"][eta]
+                h = e[f"tau_{kind}_Pa"]["histogram"]
+                edges = np.asarray(h["bin_edges"], dtype=float)
+                if edges.size > 1:
+                    ax.stairs(np.asarray(h["counts"], dtype=float), edges, color=st["color"], ls=st["ls"],
+                              label=f"{st['label']} ({e[f'tau_{kind}_Pa']['n']} cells)")
+                single = (e.get("single_cell") or {}).get(f"tau_{kind}_Pa")
+                if single is not None:
+                    ax.axvline(single, color=st["color"], lw=0.8, ls=":")
+            ax.set_xscale("log")
+            ax.set_xlabel(rf"$\tau_{{{kind}}}$ (Pa)")
+            ax.set_ylabel("cells")
+            ax.set_title(f"η0 = {eta} mPa·s: {'tumbling ends' if kind == 'tb' else 'tank-treading begins'}",
+                         fontsize=9)
+            ax.grid(alpha=0.3, which="both")
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    save_scene_figure(ctx, fig, folder, "population_thresholds", written)
+
+
+__all__ = ["fig_thresholds", "fig_tank_treading", "fig_population", "SET_STYLES"]

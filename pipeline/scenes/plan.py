@@ -59,6 +59,7 @@ CODE_MODULES = {
                            "pipeline.experiments.predictions") + _PIPE,
     "tank_treading": _CORE + ("reduced_model.sweeps", "pipeline.experiments.cell",
                               "pipeline.experiments.predictions") + _PIPE,
+    "population": _CORE + ("reduced_model.searches", "reduced_model.sweeps", "pipeline.experiments.*") + _PIPE,
     "outputs": ("pipeline.scenes.report", "pipeline.scenes.figures", "pipeline.scenes.figure_style",
                 "pipeline.scenes.figures_sweeps", "pipeline.scenes.figures_experiments", "pipeline.scenes.output_folder",
                 "pipeline.outputs") + _PIPE,
@@ -410,12 +411,29 @@ def _tank_treading_stages(scene: Scene, coeff_inputs: list, coeff: str) -> list:
     return out
 
 
+def _population_stages(scene: Scene, coeff_inputs: list, coeff: str) -> list:
+    """One stage per coefficient set: the sampled cells' thresholds (through the checked
+    surrogate) and tank-treading quantities at each η0."""
+    m, acc, t = scene.model, scene.accuracy, scene.task
+    sets = _experiment_sets(scene, coeff_inputs, coeff)
+    spread = ", ".join(f"{k} {v:g}" for k, v in t["spread"].items()) or "none"
+    out = []
+    for label, inputs, words in sets:
+        out.append(StageSpec("population" if len(sets) == 1 else f"population_{label}", "population",
+                             f"{t['samples']} cells ({t['distribution']}; relative spread {spread}; seed "
+                             f"{t['seed']}) with {words}: τ_tb, τ_tt at η0 = "
+                             f"{', '.join(f'{e:g}' for e in t['outer_viscosities'])} mPa·s"
+                             + (f", f/γ̇ and ⟨θ⟩ at {len(t['shear_rates'])} shear rate(s)" if t["shear_rates"] else ""),
+                             {"model": m.key_params(), "task": t, "map": acc["map"], "set": label}, inputs))
+    return out
+
+
 _STAGE_BUILDERS = {
     "calibration": _calibration_stages, "calibration_sensitivity": _calibration_sensitivity_stages,
     "trajectory": _trajectory_stages, "staircase": _sweep_stages, "phase_diagram": _sweep_stages,
     "transitions": _transitions_stages, "lock_window": _lock_window_stages, "return_map": _return_map_stages,
     "comparison": _comparison_stages, "thresholds": _thresholds_stages,
-    "tank_treading": _tank_treading_stages}
+    "tank_treading": _tank_treading_stages, "population": _population_stages}
 
 
 def make_plan(scene: Scene, cache=None, force=()) -> Plan:

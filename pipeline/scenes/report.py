@@ -226,6 +226,47 @@ def _thresholds_numbers(r: dict, c: str) -> dict:
     return out
 
 
+def _quantiles(summary: dict) -> dict:
+    """{median, q2.5, q16, q84, q97.5, n, missing} of a distribution summary."""
+    q = summary.get("quantiles") or [None] * 5
+    return {"median": q[2], "q2.5": q[0], "q16": q[1], "q84": q[3], "q97.5": q[4],
+            "n": summary.get("n"), "missing": summary.get("missing")}
+
+
+def _population_numbers(r: dict, c: str) -> dict:
+    """Per coefficient set and η0: the quantiles of τ_tb, τ_tt (Pa) over the cells, the
+    single cell's values, the surrogate's checked error; per shear rate the quantiles of
+    f/γ̇ and ⟨θ⟩ over the cells that tank-tread, and the regime counts."""
+    out = {}
+    for label, t in experiment_stages(r, "population").items():
+        per = {}
+        for eta, e in t["by_outer_viscosity"].items():
+            sur = e.get("surrogate", {})
+            per[f"eta0_{eta}_mpas"] = {
+                "tau_tb_Pa": _quantiles(e["tau_tb_Pa"]), "tau_tt_Pa": _quantiles(e["tau_tt_Pa"]),
+                "single_cell": e.get("single_cell"),
+                "surrogate_max_relative_error_checked": _finite(sur.get("max_relative_error_checked")),
+                "surrogate_nodes": sur.get("node_count"),
+                "tank_treading": [{"shear_rate_per_s": x["shear_rate_per_s"],
+                                   "f_over_shear_rate_median": _quantiles(x["f_over_shear_rate"])["median"],
+                                   "f_over_shear_rate_q16_q84": [_quantiles(x["f_over_shear_rate"])["q16"],
+                                                                 _quantiles(x["f_over_shear_rate"])["q84"]],
+                                   "theta_mean_deg_median": _quantiles(x["theta_mean_deg"])["median"],
+                                   "theta_mean_deg_q16_q84": [_quantiles(x["theta_mean_deg"])["q16"],
+                                                              _quantiles(x["theta_mean_deg"])["q84"]],
+                                   "regimes": x["regimes"]} for x in _as_list(e.get("tank_treading"))]}
+        out[label] = {"samples": t["samples"], "spread": t["spread"], "distribution": t["distribution"],
+                      "seed": t["seed"], **per}
+    return out
+
+
+def _as_list(tree) -> list:
+    """A list stored as a tree (``item_0`` …) or as a list."""
+    if isinstance(tree, dict):
+        return [tree[k] for k in sorted(tree, key=lambda k: int(k.split("_")[-1]))]
+    return list(tree or [])
+
+
 #: the prediction compared with each measured quantity
 PREDICTED = {"tank_treading_frequency": "f_over_shear_rate", "inclination_angle": "theta_mean_deg"}
 
@@ -292,6 +333,7 @@ _KEY_NUMBERS = {
     "calibration_sensitivity": _calibration_sensitivity_numbers,
     "comparison": _comparison_numbers,
     "thresholds": _thresholds_numbers,
+    "population": _population_numbers,
 }
 
 

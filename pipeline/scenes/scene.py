@@ -18,7 +18,7 @@ from pipeline.scenes.model_choice import ModelSpec, check_swept_axes, choose_mod
 from pipeline.scenes.schema import (Checker, SceneError, parse_accuracy, parse_data, parse_output,
                                     parse_sweep, show_value)
 from pipeline.scenes.tasks import parse_task
-from pipeline.scenes.vocabulary import BUNDLED_SCENES_DIR, COMPUTE_KINDS, EXPERIMENT_COMPUTES
+from pipeline.scenes.vocabulary import BUNDLED_SCENES_DIR, COMPUTE_KINDS
 
 
 @dataclass
@@ -63,7 +63,8 @@ def load_scene(path, resolution: str | None = None) -> Scene:
     c = Checker(path, text)
     top = ("name", "summary", "compute", "model", "physical", "accuracy", "sweep",
            "trajectory", "transitions", "lock_window", "return_map", "calibration",
-           "calibration_sensitivity", "comparison", "thresholds", "tank_treading", "data", "output")
+           "calibration_sensitivity", "comparison", "thresholds", "tank_treading", "population", "data",
+           "output")
     c.keys(raw, "", top)
     name = c.string(raw, "name", "", path.stem)
     if not re.fullmatch(r"[A-Za-z0-9_.\-]+", name):
@@ -71,7 +72,7 @@ def load_scene(path, resolution: str | None = None) -> Scene:
     summary = c.string(raw, "summary", "", "")
     compute = c.string(raw, "compute", "", required=True, choices=COMPUTE_KINDS)
     for section in ("trajectory", "transitions", "lock_window", "return_map", "calibration",
-                    "calibration_sensitivity", "comparison", "thresholds", "tank_treading"):
+                    "calibration_sensitivity", "comparison", "thresholds", "tank_treading", "population"):
         if section in raw and section != compute:
             c.fail(section, f"[{section}] applies only to compute = \"{section}\" "
                             f"(this scene computes {show_value(compute)})")
@@ -81,7 +82,7 @@ def load_scene(path, resolution: str | None = None) -> Scene:
     model = choose_model(c, raw, compute, axes)
     check_swept_axes(c, compute, model, axes)
     data = parse_data(c, raw)
-    if data and compute not in EXPERIMENT_COMPUTES:
+    if data and compute not in ("tank_treading", "thresholds"):
         c.fail("data", "measured data are set beside the predictions of compute = \"tank_treading\" "
                        "(f/γ̇ and ⟨θ⟩ in the data's own units); compute = "
                        f"{show_value(compute)} predicts no measured quantity in those terms")

@@ -1,11 +1,13 @@
-"""The stage runners of the experiment computes (``thresholds``, ``tank_treading``): thin
-orchestration over :mod:`pipeline.experiments`, in physical units."""
+"""The stage runners of the experiment computes (``thresholds``, ``tank_treading``,
+``population``): thin orchestration over :mod:`pipeline.experiments`, in physical units."""
 from __future__ import annotations
 
 import numpy as np
 
 from pipeline.experiments.cell import CellParameters
+from pipeline.experiments.population import population_tank_treading, population_thresholds, sample_population
 from pipeline.experiments.predictions import tank_treading_of_models, threshold_stresses
+from pipeline.experiments.runners import make_runner
 from pipeline.progress import progress_bar
 from pipeline.results import coefficient_set_tree, to_tree
 from pipeline.scenes.context import Context
@@ -67,7 +69,29 @@ def run_tank_treading(ctx: Context, stage):
     return tree, {}, None
 
 
-EXPERIMENT_RUNNERS = {"thresholds": run_thresholds, "tank_treading": run_tank_treading}
+def run_population(ctx: Context, stage):
+    """The sampled cells' thresholds (surrogate checked against direct searches) and
+    tank-treading quantities at each η0 of the task."""
+    p, t = stage.params, stage.params["task"]
+    cs = ctx.coefficient_set(stage)
+    pot = p["model"]["potential"]
+    pop = sample_population(stage_cell(stage), t["spread"], t["samples"], t["distribution"], t["seed"])
+    runner = make_runner(ctx.scheduler, ctx.workers)
+    per_eta = {}
+    for eta0 in t["outer_viscosities"]:
+        res = population_thresholds(cs, eta0, pop, pot, t["tol"], make_map_settings(p["map"]), runner=runner)
+        res.pop("per_sample", None)
+        res["tank_treading"] = population_tank_treading(cs, eta0, pop, t["shear_rates"], pot, runner=runner)
+        per_eta[f"{eta0:g}"] = res
+    tree = {"set": p["set"], "coefficient_set": coefficient_set_tree(cs), "samples": len(pop),
+            "spread": t["spread"], "distribution": t["distribution"], "seed": t["seed"],
+            "parameter_quantiles": pop.quantiles(), "redrawn": pop.redrawn,
+            "by_outer_viscosity": to_tree(per_eta)}
+    return tree, {}, None
 
 
-__all__ = ["stage_cell", "run_thresholds", "run_tank_treading", "EXPERIMENT_RUNNERS"]
+EXPERIMENT_RUNNERS = {"thresholds": run_thresholds, "tank_treading": run_tank_treading,
+                      "population": run_population}
+
+
+__all__ = ["stage_cell", "run_thresholds", "run_tank_treading", "run_population", "EXPERIMENT_RUNNERS"]

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.budget import MAX_TRAJECTORY_TIME
+from pipeline.experiments.population import DISTRIBUTIONS, MAX_NORMAL_SPREAD, parse_spread
 from pipeline.scenes.model_choice import ModelSpec
 from pipeline.scenes.schema import Checker, check_axis_range, parse_bracket, parse_ratio, show_value
 from pipeline.scenes.vocabulary import (EXPERIMENT_COMPUTES, EXPORT_FORMATS, F2_CONSTRUCTIONS, MESH_COMPUTES,
@@ -231,7 +232,39 @@ def _shear_rate_grid(c: Checker, t: dict, p: str, measured: list) -> list:
     return [float(x) for x in np.geomspace(lo, hi, n)]
 
 
-_EXPERIMENT_TASKS = {"thresholds": _thresholds_task, "tank_treading": _tank_treading_task}
+def _population_task(c: Checker, t: dict, p: str, model: ModelSpec, axes: list, accuracy: dict,
+                     data) -> dict:
+    """``[population]``: the spread (relative standard deviations of mu, eta_in,
+    eta_mb_ratio, v_star, barrier), its distribution, the number of cells and the seed, the
+    outer viscosities η0 (mPa·s) and the shear rates γ̇ (s⁻¹) of the tank-treading
+    quantities (none: thresholds only)."""
+    c.keys(t, p, ("spread", "distribution", "samples", "seed", "outer_viscosities", "shear_rates", "tol",
+                  "membrane_viscosity_ratio", "with_fixed_fits"))
+    if data:
+        c.fail("data.files", "compute = \"population\" takes no data files (compute = \"tank_treading\" does)")
+    spread_t = c.table(t, "spread", p)
+    if spread_t is None:
+        c.fail(f"{p}.spread", "required: a table of relative standard deviations, e.g. {mu = 0.2, eta_in = 0.3}")
+    try:
+        spread = parse_spread(",".join(f"{k}={v}" for k, v in spread_t.items()))
+    except ValueError as exc:
+        c.fail(f"{p}.spread", str(exc).replace("--spread ", ""))
+    dist = c.string(t, "distribution", p, "lognormal", choices=DISTRIBUTIONS)
+    if dist == "normal":
+        for k, v in spread.items():
+            if v > MAX_NORMAL_SPREAD:
+                c.fail(f"{p}.spread.{k}", f"a normal distribution with a relative sd above {MAX_NORMAL_SPREAD:g} "
+                                          f"puts more than 2.3 % of the cells at values <= 0; use lognormal")
+    return {**_experiment_common(c, t, p, model, axes), "spread": spread, "distribution": dist,
+            "samples": c.integer(t, "samples", p, 1000, ge=1, le=100_000),
+            "seed": c.integer(t, "seed", p, 0, ge=0),
+            "outer_viscosities": c.numbers(t, "outer_viscosities", p, [20.0], gt=0.0),
+            "shear_rates": c.numbers(t, "shear_rates", p, [], gt=0.0, min_length=0),
+            "tol": c.number(t, "tol", p, 1e-5, gt=0.0)}
+
+
+_EXPERIMENT_TASKS = {"thresholds": _thresholds_task, "tank_treading": _tank_treading_task,
+                     "population": _population_task}
 
 
 __all__ = ["parse_task", "DEFAULT_OUTER_VISCOSITIES"]

@@ -31,13 +31,13 @@ DATA_DIR = REPO_ROOT / "data"
 
 COMPUTE_KINDS = ("trajectory", "staircase", "phase_diagram", "transitions", "lock_window",
                  "return_map", "calibration", "calibration_sensitivity", "comparison",
-                 "thresholds", "tank_treading")
+                 "thresholds", "tank_treading", "population")
 
 
 #: the computes that run the membrane mesh only (model kind "mesh", no dynamics model)
 MESH_COMPUTES = ("calibration", "calibration_sensitivity")
 #: the computes in the experiment's terms: they vary η0 (and γ̇) themselves, in physical units
-EXPERIMENT_COMPUTES = ("thresholds", "tank_treading")
+EXPERIMENT_COMPUTES = ("thresholds", "tank_treading", "population")
 
 
 MODEL_KINDS = ("auto", "ks", "fixed", "deformable")

@@ -149,3 +149,36 @@ def test_a_tank_treading_run_reports_each_group_against_its_quartiles(tmp_path, 
     assert numbers["inside"]["fixed_fits"]["inside_quartiles"] == sum(r["inside_fixed_fits"] for r in numbers["groups"])
     report = next(Path(p) for p in run["outputs"] if str(p).endswith("_report.md")).read_text()
     assert report.count("| 28.9 |") == 6 and "inside the quartiles" in report
+
+
+POP = '''compute = "population"
+[model]
+kind = "deformable"
+[population]
+spread = { mu = 0.2, eta_in = 0.3 }
+'''
+
+
+@pytest.mark.parametrize("edit, message", [
+    (("mu = 0.2", "kappa = 0.2"), "through a new calibration"),
+    (("mu = 0.2", "gamma = 0.2"), "unknown parameter"),
+    (("mu = 0.2", "mu = -0.2"), ">= 0"),
+    (("[population]", "[population]\ndistribution = \"normal\""), None),
+])
+def test_population_scene_errors(tmp_path, edit, message):
+    text = POP.replace(*edit)
+    if message is None:
+        s = load_scene(scene(tmp_path, text))
+        assert s.task["distribution"] == "normal"
+        with pytest.raises(SceneError, match="use lognormal"):
+            load_scene(scene(tmp_path, text.replace("eta_in = 0.3", "eta_in = 0.6")))
+        return
+    with pytest.raises(SceneError, match=message):
+        load_scene(scene(tmp_path, text))
+
+
+def test_population_scene_plan(tmp_path):
+    s = load_scene(scene(tmp_path, POP))
+    assert s.task["samples"] == 1000 and s.task["outer_viscosities"] == [20.0] and s.task["shear_rates"] == []
+    assert s.task["spread"] == {"mu": 0.2, "eta_in": 0.3}
+    assert [st.name for st in make_plan(s).stages] == ["population", "outputs"]

@@ -35,6 +35,7 @@ EXPECTED = {
     "transitions": ("deformable", "fixed_fits", ["transitions", "outputs"]),
     "thresholds": ("deformable", "shipped", ["potentials", "thresholds_calibrated", "thresholds_fixed_fits",
                                              "outputs"]),
+    "population": ("deformable", "shipped", ["potentials", "population", "outputs"]),
     "experiments_tank_treading": ("deformable", "shipped", ["potentials", "tank_treading_calibrated",
                                                             "tank_treading_fixed_fits", "outputs"]),
 }

@@ -1,0 +1,286 @@
+"""``rbcshear thresholds`` and ``rbcshear population``: the transitions in the experiment's
+own terms (docs/experiments.md §3, §5).
+
+    rbcshear thresholds --outer-viscosity 10,25,50,100 [--coefficients fixed|shipped|FILE.h5]
+                        [--potential F0|Fa] [--inner-viscosity 10] [--tol 1e-6]
+                        [--workers N] [--out DIR] [--no-figures] [--json]
+        → per η0 (mPa·s): tau_tb_Pa, tau_tt_Pa (threshold shear stresses τ = η0 γ̇),
+          shear_rate_tb_per_s, shear_rate_tt_per_s, and the reduced values γ̇*, η_in*;
+          a log–log figure of τ against η0.
+
+    rbcshear population --outer-viscosity X[,Y...] [--spread mu=0.2,eta_in=0.3,...]
+                        [--distribution lognormal|normal] [--samples 1000] [--seed 0]
+                        [--shear-rates 8,32,128] [--coefficients ...] [--potential F0|Fa]
+                        [--scheduler ADDRESS] [--out DIR] [--no-figures] [--json]
+        → per η0: quantiles (2.5, 16, 50, 84, 97.5 %) and histograms of τ_tb, τ_tt (Pa),
+          γ̇_tb, γ̇_tt (1/s), and at each shear rate of f/γ̇ and ⟨θ⟩ (deg); the surrogate
+          of the searches with its measured error.
+
+JSON keys ``outer_viscosity_mpas``, ``tau_tb_Pa``, ``tau_tt_Pa``, ``shear_rate_tb_per_s``,
+``shear_rate_tt_per_s`` are part of the interface. Bad arguments give one line naming the
+argument and exit status 2.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+from pipeline.commands import finite_float, format_value
+
+
+# Lazy imports: the heavy modules (reduced_model's kernels, mesh_sim, matplotlib) are
+# imported inside the handlers. Every command module is imported to build the parser, and
+# importing them all would make `rbcshear --help` take ≈ 1.9 s instead of ≈ 0.1 s
+# (measured with `python -c`, docs/performance.md).
+
+DEFAULT_OUT = "rbcshear-out"
+POTENTIALS = ("F0", "Fa")
+MAX_SAMPLES = 1_000_000
+
+
+def _number_list(flag: str, text: str, unit: str) -> list[float]:
+    """'10,25,50' → [10.0, 25.0, 50.0], each finite and > 0 (one-line ValueError)."""
+    items = [s.strip() for s in str(text).split(",")]
+    values = []
+    for s in items:
+        try:
+            v = float(s)
+        except ValueError:
+            v = math.nan
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{flag}: {s!r} is not a number > 0; give values in {unit} separated by "
+                             f"commas, e.g. 10,25,50")
+        values.append(v)
+    return values
+
+
+def _potential(text: str) -> str:
+    if text == "F4":
+        raise ValueError("--potential F4: the transitions are those of the deformable cell, whose barrier "
+                         "is F0 or Fa; F4 is a barrier of the fixed-shape model only")
+    if text not in POTENTIALS:
+        raise ValueError(f"--potential {text!r}: accepted: F0, Fa")
+    return text
+
+
+def _positive(flag: str, value) -> float:
+    if value is None or not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{flag} must be a finite number > 0; got {value}")
+    return float(value)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+class _Bar:
+    """progress(done, total) of successive batches onto one tqdm bar (stderr, tty only)."""
+
+    def __init__(self, desc: str):
+        from pipeline.progress import progress_bar
+        self.bar = progress_bar(0, desc)
+        self.last = 0
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.last == 0:
+            self.bar.total = (self.bar.total or 0) + total
+            self.bar.refresh()
+        self.bar.update(done - self.last)
+        self.last = 0 if done >= total else done
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def _common(args):
+    """The checked arguments both commands share: (η0 list, potential, coefficients, label, source)."""
+    from pipeline.experiments.coefficients import coefficient_set_named
+    from pipeline.outputs import check_output_dir
+
+    etas = _number_list("--outer-viscosity", args.outer_viscosity, "mPa·s")
+    potential = _potential(args.potential)
+    _positive("--inner-viscosity", args.inner_viscosity)
+    _positive("--tol", args.tol)
+    if not args.no_figures:
+        check_output_dir(args.out, "--out")  # before the searches, not after them
+    cs, label, source = coefficient_set_named(args.coefficients)
+    return etas, potential, cs, label, source
+
+
+# --- thresholds ---------------------------------------------------------------------------
+def thresholds_handler(args) -> dict:
+    from pipeline.experiments.cell import CellParameters
+    from pipeline.experiments.figures import thresholds_figure
+    from pipeline.experiments.predictions import threshold_stresses
+
+    etas, potential, cs, label, source = _common(args)
+    cell = CellParameters(inner_viscosity_mpas=float(args.inner_viscosity))
+    t0 = time.perf_counter()
+    bar = _Bar("threshold searches")
+    try:
+        result = threshold_stresses(cs, etas, cell, potential, float(args.tol), progress=bar,
+                                    workers=args.workers)
+    finally:
+        bar.close()
+    result.update(coefficients=label, coefficients_source=source, potential=potential,
+                  tol=float(args.tol), tol_units="γ̇* (absolute)", seconds=time.perf_counter() - t0,
+                  method="rbcshear transitions at η_in* = η_in/η0; τ = γ̇* μ/R0, γ̇ = γ̇* μ/(η0 R0)")
+    if not args.no_figures:
+        result["figures"] = [str(p) for p in thresholds_figure(result, args.out)]
+    return result
+
+
+def print_thresholds(result: dict) -> None:
+    print(f"threshold stresses ({result['coefficients']}, {result['potential']}, "
+          f"η_in = {result['cell']['inner_viscosity_mpas']:g} mPa·s, tol {result['tol']:g} in γ̇*)")
+    print(f"{'η0 (mPa·s)':>11s} {'τ_tb (Pa)':>11s} {'τ_tt (Pa)':>11s} {'γ̇_tb (1/s)':>12s} "
+          f"{'γ̇_tt (1/s)':>12s} {'η_in*':>8s}")
+    for i, eta in enumerate(result["outer_viscosity_mpas"]):
+        print(f"{eta:11.4g} {format_value(result['tau_tb_Pa'][i]):>11s} "
+              f"{format_value(result['tau_tt_Pa'][i]):>11s} {format_value(result['shear_rate_tb_per_s'][i]):>12s} "
+              f"{format_value(result['shear_rate_tt_per_s'][i]):>12s} "
+              f"{format_value(result['reduced_inner_viscosity'][i]):>8s}")
+    for i, why in result["missing"].items():
+        for kind, text in why.items():
+            print(f"  η0 = {result['outer_viscosity_mpas'][int(i)]:g}: no {kind}: {text}")
+    print(f"({result['seconds']:.1f} s)")
+    for f in result.get("figures", []):
+        print(f"figure: {f}")
+
+
+# --- population ---------------------------------------------------------------------------
+def population_handler(args) -> dict:
+    from pipeline.experiments.cell import CellParameters
+    from pipeline.experiments.population import (DEFAULT_SPREAD, QUANTILE_LEVELS, SPREAD_PARAMETERS,
+                                                 parse_spread, population_tank_treading,
+                                                 population_thresholds, sample_population)
+    from pipeline.experiments.runners import make_runner
+
+    etas, potential, cs, label, source = _common(args)
+    spread = dict(DEFAULT_SPREAD) if args.spread is None else parse_spread(args.spread)
+    rates = [] if args.shear_rates is None else _number_list("--shear-rates", args.shear_rates, "1/s")
+    if args.samples > MAX_SAMPLES:
+        raise ValueError(f"--samples {args.samples}: at most {MAX_SAMPLES}")
+    base = CellParameters(inner_viscosity_mpas=float(args.inner_viscosity))
+    pop = sample_population(base, spread, args.samples, args.distribution, args.seed)
+    runner = make_runner(args.scheduler, args.workers)
+    t0 = time.perf_counter()
+    bar = _Bar("population searches")
+    results = []
+    try:
+        for eta0 in etas:
+            entry = population_thresholds(cs, eta0, pop, potential, float(args.tol), runner=runner,
+                                          level=args.level, max_nodes=args.max_nodes,
+                                          check_samples=args.check_samples, progress=bar)
+            entry.pop("per_sample")
+            t1 = time.perf_counter()
+            entry["tank_treading"] = population_tank_treading(cs, eta0, pop, rates, potential, runner=runner)
+            entry["tank_treading_seconds"] = time.perf_counter() - t1
+            results.append(entry)
+    finally:
+        bar.close()
+        runner.close()
+    out = {"samples": len(pop), "seed": args.seed, "distribution": args.distribution,
+           "spread": {k: spread.get(k, 0.0) for k in SPREAD_PARAMETERS}, "spread_meaning":
+           "relative standard deviations around the given cell (lognormal: its median)",
+           "cell": base.__dict__.copy(), "parameter_quantiles": pop.quantiles(), "redrawn": pop.redrawn,
+           "coefficients": label, "coefficients_source": source, "potential": potential,
+           "tol": float(args.tol), "quantile_levels_percent": list(QUANTILE_LEVELS),
+           "outer_viscosity_mpas": etas, "shear_rates_per_s": rates, "results": results,
+           "runner": runner.describe(), "seconds": time.perf_counter() - t0,
+           "units": {"tau_tb_Pa": "Pa", "tau_tt_Pa": "Pa", "shear_rate_tb_per_s": "1/s",
+                     "shear_rate_tt_per_s": "1/s", "f_over_shear_rate": "revolutions per unit strain",
+                     "theta_mean_deg": "deg", "theta_amplitude_deg": "deg (peak to peak)",
+                     "outer_viscosity_mpas": "mPa·s", "shear_rates_per_s": "1/s"}}
+    if not args.no_figures:
+        from pipeline.experiments.figures import population_figure
+        out["figures"] = [str(p) for e in results for p in population_figure(out, e, args.out)]
+    return out
+
+
+def _quantile_line(name: str, summary: dict) -> str:
+    q = " ".join(format_value(v, ".4g").rjust(10) for v in summary["quantiles"])
+    extra = f"  ({summary['missing']} without)" if summary["missing"] else ""
+    return f"  {name:<22s}{q}{extra}"
+
+
+def print_population(result: dict) -> None:
+    levels = " ".join(f"{q:>9g}%" for q in result["quantile_levels_percent"])
+    print(f"population of {result['samples']} cells ({result['distribution']}, seed {result['seed']}; "
+          f"spread {', '.join(f'{k}={v:g}' for k, v in result['spread'].items() if v)})")
+    for e in result["results"]:
+        s = e["surrogate"]
+        print(f"η0 = {e['outer_viscosity_mpas']:g} mPa·s   {'quantiles':<12s}{levels}")
+        for key, name in (("tau_tb_Pa", "τ_tb (Pa)"), ("tau_tt_Pa", "τ_tt (Pa)"),
+                          ("shear_rate_tb_per_s", "γ̇_tb (1/s)"), ("shear_rate_tt_per_s", "γ̇_tt (1/s)")):
+            print(_quantile_line(name, e[key]))
+        for row in e["tank_treading"]:
+            g = row["shear_rate_per_s"]
+            print(_quantile_line(f"f/γ̇ at {g:g}/s", row["f_over_shear_rate"]))
+            print(_quantile_line(f"⟨θ⟩ (deg) at {g:g}/s", row["theta_mean_deg"]))
+        err = s["max_relative_error_checked"]
+        print(f"  surrogate: {s['node_count']} nodes ({s['nodes']} on the axes), {s['method']}, largest relative "
+              f"error at {s['checked_samples']} checked cells {format_value(err, '.2g')}; "
+              f"{s['searches']} searches, {s['seconds']:.1f} s")
+        for note in list(s["notes"].values()) + s["refinements"]:
+            print(f"    {note}")
+    print(f"({result['seconds']:.1f} s, {result['runner']})")
+    for f in result.get("figures", []):
+        print(f"figure: {f}")
+
+
+def _add_common(p, out: str, tol: float) -> None:
+    p.add_argument("--outer-viscosity", dest="outer_viscosity", required=True, metavar="LIST",
+                   help="outer (suspending medium) viscosities η0, mPa·s, comma-separated")
+    p.add_argument("--coefficients", default="fixed",
+                   help="fixed (spec 1.3 fits, default), shipped (data/calibration_N578.h5) or FILE.h5")
+    p.add_argument("--potential", default="F0", help="barrier of the deformable cell: F0 (default) or Fa")
+    p.add_argument("--inner-viscosity", dest="inner_viscosity", type=finite_float, default=10.0,
+                   help="cytoplasm viscosity η_in, mPa·s (default 10)")
+    p.add_argument("--tol", type=finite_float, default=tol,
+                   help=f"absolute tolerance of each search in γ̇* (default {tol:g})")
+    p.add_argument("--workers", type=_positive_int, default=None, help="threads (default all cores)")
+    p.add_argument("--out", default=f"{DEFAULT_OUT}/{out}", help=f"figure folder (default {DEFAULT_OUT}/{out})")
+    p.add_argument("--no-figures", dest="no_figures", action="store_true", help="write no figure")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("thresholds", help="threshold shear stresses τ_tb, τ_tt (Pa) over η0",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_common(p, "thresholds", 1e-6)
+    p.set_defaults(handler=thresholds_handler, printer=print_thresholds)
+
+    p = sub.add_parser("population", help="distributions of τ_tb, τ_tt, f/γ̇, ⟨θ⟩ over a population",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_common(p, "population", 1e-5)
+    p.add_argument("--spread", default=None,
+                   help="relative standard deviations NAME=REL of mu, eta_in, eta_mb_ratio, v_star, barrier "
+                        "(default mu=0.2,eta_in=0.3,eta_mb_ratio=0.2,v_star=0.05,barrier=0.3)")
+    p.add_argument("--distribution", default="lognormal", choices=["lognormal", "normal"],
+                   help="lognormal (default; median = the given cell) or normal (truncated at 0)")
+    p.add_argument("--samples", type=_positive_int, default=1000, help="cells (default 1000)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--shear-rates", dest="shear_rates", default=None, metavar="LIST",
+                   help="shear rates γ̇ (1/s) for f/γ̇ and ⟨θ⟩, comma-separated (default: none)")
+    p.add_argument("--level", type=_positive_int, default=2,
+                   help="sparse-grid level of the surrogate to start with (default 2: 5 nodes on each axis)")
+    p.add_argument("--max-nodes", dest="max_nodes", type=_positive_int, default=80,
+                   help="most surrogate nodes its refinement may reach (default 80)")
+    p.add_argument("--check-samples", dest="check_samples", type=int, default=4,
+                   help="random cells searched directly to measure the surrogate's error (default 4)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="a Dask scheduler (tcp://host:8786) to run the searches and sweeps on "
+                        "(optional extra: pip install 'rbcshear[distributed]')")
+    p.set_defaults(handler=population_handler, printer=print_population)
+
+
+__all__ = ["thresholds_handler", "print_thresholds", "population_handler", "print_population",
+           "register", "DEFAULT_OUT", "POTENTIALS", "MAX_SAMPLES"]

@@ -1,0 +1,204 @@
+"""``rbcshear infer``: a cell's parameters inferred from measured tank-treading frequencies
+and inclination angles (issue 12; docs/experiments.md §7).
+
+    rbcshear infer --data FILE.csv [--data FILE2.csv] [--fit eta_mb_ratio,barrier_scale]
+                   [--coefficients fixed|shipped|FILE.h5] [--potential F0|Fa]
+                   [--eta-in MPAS] [--eta-mb-ratio X] [--barrier-scale X] [--shear-modulus MU]
+                   [--outer-viscosity MPAS] [--max-evaluations N] [--scan-points K]
+                   [--starts S] [--workers N]
+                   [--out DIR] [--no-figures] [--json]
+        → least squares of the chosen parameters (eta_mb_ratio = eta_mb*/eta_in*, alias
+          eta_mb; barrier_scale = the factor on F2, alias E0_scale; eta_in = the
+          cytoplasm viscosity in mPa s) to the group medians of the files. JSON keys
+          (interface): ``parameters`` {name: {``estimate``, ``stderr``, ``stderr_scaled``,
+          ``interval_68``, ``interval_68_scaled``, ``initial``, ``bounds``, ``units``,
+          ``at_bound``, ``determined``}}, ``correlation`` {``names``, ``matrix``}, ``chi2``,
+          ``dof``, ``chi2_per_dof``, ``residuals`` (per group), ``residual_summary``,
+          ``not_tank_treading``, ``converged``, ``status``, ``message``, ``evaluations``,
+          ``seconds_per_evaluation``, ``identifiability`` (notes), ``combinations`` (the
+          products of the parameters the data fix, best first), ``scan``, ``starts``, ``weights``, ``data``,
+          ``coefficients``, ``figures``.
+
+The flags --eta-in, --eta-mb-ratio, --barrier-scale set the starting value of a fitted
+parameter and the fixed value of the others (defaults: 10 mPa s, 3.1, 1). Bad input: one
+line naming the flag, exit status 2.
+"""
+from __future__ import annotations
+
+from pipeline.commands import finite_float, format_value
+
+# Lazy imports: the heavy modules (reduced_model's kernels, scipy.optimize, matplotlib) are
+# imported inside the handler. Every command module is imported to build the parser, and
+# importing them all would make `rbcshear --help` take ≈ 1.9 s instead of ≈ 0.1 s
+# (measured with `python -c`, docs/performance.md).
+
+__all__ = ["DEFAULT_FIT", "register", "resolve_coefficients", "run_infer", "print_infer"]
+
+DEFAULT_FIT = "eta_mb_ratio,barrier_scale"
+_WEIGHTS = ("residual = (prediction - group median) / sigma, sigma = sqrt(pi/2) * (IQR/1.349) / sqrt(n) "
+            "(standard error of a median); groups of < 3 cells take their file's pooled IQR/1.349; "
+            "a group where the model does not tank-tread counts as a miss of 10 sigma")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "infer", help="infer cell parameters from measured tank-treading frequency and inclination",
+        description="Least squares of eta_mb_ratio, barrier_scale (and eta_in) to measured group medians, "
+                    "with standard errors, correlations, chi2/dof and residuals per group.")
+    p.add_argument("--data", action="append", required=True, metavar="FILE.csv",
+                   help="measured data (repeatable): f_over_shear_rate or theta_deg over shear_rate_1_per_s")
+    p.add_argument("--fit", default=DEFAULT_FIT, metavar="P1,P2,...",
+                   help="parameters to fit: eta_mb_ratio (alias eta_mb), barrier_scale (alias E0_scale), "
+                        f"eta_in (default {DEFAULT_FIT})")
+    p.add_argument("--coefficients", default="fixed", metavar="fixed|shipped|FILE.h5",
+                   help="coefficient set: the fixed fits (spec 1.3, default), the shipped calibration, "
+                        "or a potentials file")
+    p.add_argument("--potential", choices=("F0", "Fa"), default="F0", help="barrier form (default F0)")
+    p.add_argument("--eta-in", type=finite_float, default=None, metavar="MPAS",
+                   help="cytoplasm viscosity in mPa s: start (fitted) or value (default 10)")
+    p.add_argument("--eta-mb-ratio", type=finite_float, default=None, metavar="X",
+                   help="eta_mb*/eta_in*: start or value (default 3.1)")
+    p.add_argument("--barrier-scale", type=finite_float, default=None, metavar="X",
+                   help="factor on F2: start or value (default 1)")
+    p.add_argument("--shear-modulus", type=finite_float, default=6.0, metavar="MU",
+                   help="shear modulus in pN/um (default 6 = 6e-6 N/m)")
+    p.add_argument("--outer-viscosity", type=finite_float, default=None, metavar="MPAS",
+                   help="eta0 of files that state it neither in a column nor in the header (mPa s)")
+    p.add_argument("--max-evaluations", type=int, default=80, metavar="N",
+                   help="function evaluations of the optimiser (default 80; one = the model at every group; "
+                        "each Jacobian costs one more per parameter)")
+    p.add_argument("--scan-points", type=int, default=5, metavar="K",
+                   help="start from the best points of a K^n grid about the start values (x 4^-1..1; default 5; "
+                        "1: no scan)")
+    p.add_argument("--starts", type=int, default=3, metavar="S",
+                   help="least squares from the S best grid points, the lowest chi2 kept (default 3)")
+    p.add_argument("--workers", type=int, default=None, metavar="N", help="threads of the sweeps (default: all)")
+    p.add_argument("--out", metavar="DIR", default="rbcshear-out", help="folder for the figures (default rbcshear-out)")
+    p.add_argument("--no-figures", action="store_true", help="do not write figures")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(handler=run_infer, printer=print_infer)
+
+
+def resolve_coefficients(text: str, flag: str = "--coefficients"):
+    """(CoefficientSet, description) of 'fixed', 'shipped' or a potentials file
+    (:func:`pipeline.experiments.coefficients.coefficient_set_named`)."""
+    from pipeline.experiments.coefficients import coefficient_set_named
+
+    cs, label, source = coefficient_set_named(text, flag)
+    return cs, label if label.startswith("fixed") else f"{label} ({source})"
+
+
+def _cell(args):
+    from pipeline.experiments.cell import CellParameters
+
+    given = {"inner_viscosity_mpas": ("--eta-in", args.eta_in), "membrane_viscosity_ratio":
+             ("--eta-mb-ratio", args.eta_mb_ratio), "barrier_scale": ("--barrier-scale", args.barrier_scale)}
+    kw = {}
+    for field, (flag, v) in given.items():
+        if v is not None:
+            if not v > 0:
+                raise ValueError(f"{flag} {v:g}: must be a finite number > 0")
+            kw[field] = v
+    if not args.shear_modulus > 0:
+        raise ValueError(f"--shear-modulus {args.shear_modulus:g}: must be a finite number > 0 (pN/um)")
+    return CellParameters(shear_modulus_n_per_m=args.shear_modulus * 1e-6, **kw)
+
+
+def _check(args):
+    from pipeline.experiments.inference import PARAMETERS, parse_fit
+
+    try:
+        fit = parse_fit(args.fit)
+    except ValueError as exc:
+        raise ValueError("--fit " + str(exc)[len("fit: "):]) from None
+    if args.max_evaluations < 1:
+        raise ValueError(f"--max-evaluations {args.max_evaluations}: must be an integer >= 1")
+    if args.scan_points < 1:
+        raise ValueError(f"--scan-points {args.scan_points}: must be an integer >= 1")
+    if args.starts < 1:
+        raise ValueError(f"--starts {args.starts}: must be an integer >= 1")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers {args.workers}: must be an integer >= 1")
+    if args.outer_viscosity is not None and not args.outer_viscosity > 0:
+        raise ValueError(f"--outer-viscosity {args.outer_viscosity:g}: must be a finite number > 0 (mPa s)")
+    cell = _cell(args)
+    for name in fit:
+        lo, hi = PARAMETERS[name].bounds
+        v = getattr(cell, PARAMETERS[name].field)
+        if not lo < v < hi:
+            raise ValueError(f"{name}: start {v:g} outside the fitted range ({lo:g}, {hi:g})")
+    return fit, cell
+
+
+def run_infer(args) -> dict:
+    import sys
+
+    from pipeline.experiments.data import read_measurements
+    from pipeline.experiments.inference import Problem, infer, targets
+
+    fit, cell = _check(args)
+    if not args.no_figures:
+        from pipeline.outputs import check_output_dir
+        check_output_dir(args.out, "--out")   # before the fit, not after it
+    data = []
+    for path in args.data:
+        try:
+            data.append(read_measurements(path, args.outer_viscosity))
+        except ValueError as exc:
+            raise ValueError(f"--data {exc}") from None
+    coefficients, described = resolve_coefficients(args.coefficients)
+    problem = Problem(coefficients, targets(data), fit, cell, args.potential, workers=args.workers)
+    if sys.stderr.isatty():
+        sys.stderr.write(f"infer: {len(problem.targets)} groups at {len(problem.conditions)} conditions ...\n")
+    result = infer(problem, max_evaluations=args.max_evaluations, scan_points=args.scan_points,
+                   starts=args.starts)
+    result.update(weights=_WEIGHTS, coefficients=described, potential=args.potential, fit=list(fit),
+                  data=[{"file": str(m.path), "quantity": m.quantity, "groups": len(m.groups()), "rows": len(m.values),
+                         "outer_viscosity_source": m.outer_viscosity_source} for m in data],
+                  accuracy=dict(problem.accuracy.__dict__), figures=[])
+    if not args.no_figures:
+        result["figures"] = _figures(args, problem, result, fit)
+    return result
+
+
+def _figures(args, problem, result, fit):
+    from pipeline.experiments.cell import CellParameters
+    from pipeline.experiments.inference_figures import correlation_figure, curves, fit_figure
+
+    best = CellParameters(**result["cell"])
+    sets = curves(problem, {"fitted": best, "start": problem.cell})
+    scene = (f"rbcshear infer --data {' --data '.join(args.data)} --fit {','.join(fit)} "
+             f"--coefficients {args.coefficients} --potential {args.potential}")
+    written = fit_figure(result, sets, args.out, scene) + correlation_figure(result, args.out, scene)
+    return [str(p) for p in written]
+
+
+def print_infer(result: dict) -> None:
+    conv = "converged" if result["converged"] else "NOT CONVERGED"
+    print(f"infer: {', '.join(result['fit'])} with {result['coefficients']}, potential {result['potential']}; "
+          f"{len(result['residuals'])} groups; {conv} ({result['message']}); {result['evaluations']} evaluations, "
+          f"{result['seconds_per_evaluation']:.2f} s each")
+    print(f"  chi2 {result['chi2']:.4g} for {result['dof']} dof: chi2/dof {result['chi2_per_dof']:.3g} "
+          f"(start {result['chi2_initial']:.4g}); errors scaled by {result['error_scale']:.3g}")
+    print(f"  {'parameter':<16s}{'estimate':>10s}{'stderr':>10s}{'scaled':>10s}{'68 % (scaled)':>22s}{'start':>8s}")
+    for name, p in result["parameters"].items():
+        lo, hi = p["interval_68_scaled"]
+        flag = " at bound" if p["at_bound"] else ("" if p["determined"] else " undetermined")
+        print(f"  {name:<16s}{p['estimate']:>10.4g}{p['stderr']:>10.2g}{p['stderr_scaled']:>10.2g}"
+              f"{f'[{lo:.4g}, {hi:.4g}]':>22s}{p['initial']:>8.3g} {p['units']}{flag}")
+    names = result["correlation"]["names"]
+    for i, row in enumerate(result["correlation"]["matrix"]):
+        print(f"  corr {names[i]:<16s}" + " ".join(f"{v:+.3f}" for v in row))
+    print(f"  {'residuals':<10s}{'eta0 mPa s':>12s}{'groups':>8s}{'TT':>5s}{'rms':>8s}{'mean':>8s}{'chi2':>8s}"
+          f"{'in IQR':>8s}")
+    for s in result["residual_summary"]:
+        print(f"  {s['quantity'][:10]:<10s}{s['outer_viscosity_mpas']:>12g}{s['groups']:>8d}{s['tank_treading']:>5d}"
+              f"{format_value(s['rms_residual'], '.3g'):>8s}{format_value(s['mean_residual'], '+.3g'):>8s}"
+              f"{s['chi2']:>8.4g}{s['inside_quartiles']:>8d}")
+    for c in result.get("combinations") or []:
+        expr = " * ".join(f"{n}^{e:g}" for n, e in c["exponents"].items() if abs(e) > 0.05)
+        print(f"  combination {expr:<44s} = {c['value']:.4g}  (x/÷ {format_value(c['factor_68'], '.3g')}, 68 %, scaled)")
+    for note in result["identifiability"]:
+        print(f"  note: {note}")
+    if result.get("figures"):
+        print("figures: " + ", ".join(result["figures"]))
