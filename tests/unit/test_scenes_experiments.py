@@ -131,7 +131,7 @@ def test_a_tank_treading_run_reports_each_group_against_its_quartiles(tmp_path, 
     report tabulates every group."""
     from pipeline.cache import Cache
     from pipeline.experiments.predictions import tank_treading
-    from pipeline.scenes import execute, key_numbers  # noqa: F401 - key_numbers via the run
+    from pipeline.scenes import execute
     from reduced_model.coefficients import FIXED_FITS
 
     monkeypatch.chdir(tmp_path)
