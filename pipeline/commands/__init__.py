@@ -19,6 +19,17 @@ def finite_float(text: str) -> float:
     return value
 
 
+def positive_int(text: str) -> int:
+    """argparse type: an integer ≥ 1 (the value named when it is not)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise _argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise _argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
 def format_value(v, spec: str = ".4g") -> str:
     """A table cell: '-' for None, 'nan' for a non-finite float, else format(v, spec)."""
     if v is None:
@@ -26,3 +37,6 @@ def format_value(v, spec: str = ".4g") -> str:
     if isinstance(v, float):
         return format(v, spec) if _math.isfinite(v) else "nan"
     return str(v)
+
+
+__all__ = ["finite_float", "positive_int", "format_value"]

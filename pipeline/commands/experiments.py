@@ -26,7 +26,7 @@ import argparse
 import math
 import time
 
-from pipeline.commands import finite_float, format_value
+from pipeline.commands import finite_float, format_value, positive_int
 
 
 # Lazy imports: the heavy modules (reduced_model's kernels, mesh_sim, matplotlib) are
@@ -68,16 +68,6 @@ def _positive(flag: str, value) -> float:
     if value is None or not (math.isfinite(value) and value > 0):
         raise ValueError(f"{flag} must be a finite number > 0; got {value}")
     return float(value)
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
 
 
 class _Bar:
@@ -246,7 +236,7 @@ def _add_common(p, out: str, tol: float) -> None:
                    help="cytoplasm viscosity η_in, mPa·s (default 10)")
     p.add_argument("--tol", type=finite_float, default=tol,
                    help=f"absolute tolerance of each search in γ̇* (default {tol:g})")
-    p.add_argument("--workers", type=_positive_int, default=None, help="threads (default all cores)")
+    p.add_argument("--workers", type=positive_int, default=None, help="threads (default all cores)")
     p.add_argument("--out", default=f"{DEFAULT_OUT}/{out}", help=f"figure folder (default {DEFAULT_OUT}/{out})")
     p.add_argument("--no-figures", dest="no_figures", action="store_true", help="write no figure")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -266,13 +256,13 @@ def register(sub) -> None:
                         "(default mu=0.2,eta_in=0.3,eta_mb_ratio=0.2,v_star=0.05,barrier=0.3)")
     p.add_argument("--distribution", default="lognormal", choices=["lognormal", "normal"],
                    help="lognormal (default; median = the given cell) or normal (truncated at 0)")
-    p.add_argument("--samples", type=_positive_int, default=1000, help="cells (default 1000)")
+    p.add_argument("--samples", type=positive_int, default=1000, help="cells (default 1000)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--shear-rates", dest="shear_rates", default=None, metavar="LIST",
                    help="shear rates γ̇ (1/s) for f/γ̇ and ⟨θ⟩, comma-separated (default: none)")
-    p.add_argument("--level", type=_positive_int, default=2,
+    p.add_argument("--level", type=positive_int, default=2,
                    help="sparse-grid level of the surrogate to start with (default 2: 5 nodes on each axis)")
-    p.add_argument("--max-nodes", dest="max_nodes", type=_positive_int, default=80,
+    p.add_argument("--max-nodes", dest="max_nodes", type=positive_int, default=80,
                    help="most surrogate nodes its refinement may reach (default 80)")
     p.add_argument("--check-samples", dest="check_samples", type=int, default=4,
                    help="random cells searched directly to measure the surrogate's error (default 4)")

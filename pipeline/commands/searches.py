@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import argparse
 
-from pipeline.commands import finite_float
+from pipeline.commands import finite_float, positive_int
 from pipeline.commands.printing import print_table
 
 
@@ -31,16 +31,6 @@ from pipeline.commands.printing import print_table
 # imported inside the handlers. Every command module is imported to build the parser, and
 # importing them all would make `rbcshear --help` take ≈ 1.9 s instead of ≈ 0.1 s
 # (measured with `python -c`, docs/performance.md).
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
 
 
 def _check_axes(axes) -> tuple[float, float, float]:
@@ -312,7 +302,7 @@ def register(sub) -> None:
     p.add_argument("--log", action="store_true", help="geometric spacing")
     p.add_argument("--continuation", default="none", choices=["none", "up", "down"],
                    help="start each point from the previous one's final state")
-    p.add_argument("--workers", type=_positive_int, default=None, help="threads (default all)")
+    p.add_argument("--workers", type=positive_int, default=None, help="threads (default all)")
     p.add_argument("--t-measure", dest="t_measure", type=finite_float, default=None,
                    help="longest measurement, units 1/γ̇ (default: the preset's)")
     p.add_argument("--preset", default="standard", choices=["fast", "standard", "precise"],
@@ -320,7 +310,7 @@ def register(sub) -> None:
     p.add_argument("--no-early-stop", action="store_true",
                    help="run every point its full length (default: a point stops once its "
                         "return map repeats to the preset's settle_tol)")
-    p.add_argument("--max-points", dest="max_points", type=_positive_int, default=MAX_POINTS_DEFAULT,
+    p.add_argument("--max-points", dest="max_points", type=positive_int, default=MAX_POINTS_DEFAULT,
                    help=f"refuse a sweep of more points than this before it starts (default {MAX_POINTS_DEFAULT})")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=sweep_handler, printer=print_sweep)
