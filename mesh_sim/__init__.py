@@ -2,7 +2,7 @@
 
 Mesh generation, energy terms with analytic gradients, constrained minimization,
 optical-tweezers stretching. Units: μm, pN, pN·μm (= 1e-18 J). Knows nothing of ODEs,
-HDF5 or scenes. Spec: ../shared/spec/model.md sections 2.1-2.3; user guide: docs/mesh.md.
+HDF5 or scenes. Spec: docs/spec/model.md sections 2.1-2.3; user guide: docs/mesh.md.
 
 Public API (submodules are imported on first use):
 

@@ -12,13 +12,21 @@ import numpy as np
 
 from pipeline.calibration.comparison import finite_or_none as _finite
 from pipeline.results import coefficient_set_from_tree, coefficient_set_tree
-from pipeline.scenes.figure_style import pyplot, regime_scatter, save_scene_figure, theta_fraction
+from pipeline.scenes.figure_style import pyplot, regime_scatter, save_scene_figure, theta_fraction, wrap_angle
 from pipeline.scenes.figures_experiments import fig_population, fig_tank_treading, fig_thresholds
 from pipeline.scenes.figures_sweeps import (fig_branches, fig_map_values, fig_phase_lag, fig_regime_map,
                                             fig_rotation_number, fig_staircase_frequencies, fig_swinging,
                                             fig_tumbling)
 from pipeline.scenes.report import coexistence, regime_labels, sensitivity_rows
 from reduced_model.coefficients import FIXED_FITS
+
+
+def _wrapped_line(x, y):
+    """x, y reduced mod π into [−π/2, π/2), with NaN where either wraps, so a line drawn
+    through them has no streaks across the panel."""
+    wx, wy = (wrap_angle(v) for v in (x, y))
+    jump = np.flatnonzero((np.abs(np.diff(wx)) > 0.5 * math.pi) | (np.abs(np.diff(wy)) > 0.5 * math.pi)) + 1
+    return np.insert(wx, jump, np.nan), np.insert(wy, jump, np.nan)
 
 
 def _fig_trajectories(ctx, folder, written):
@@ -28,6 +36,7 @@ def _fig_trajectories(ctx, folder, written):
     fig, axes = plt.subplots(len(runs), 2, figsize=(10, 2.6 * len(runs)), squeeze=False,
                              gridspec_kw={"width_ratios": [2.2, 1]})
     vary = ctx.results["trajectory"].get("vary")
+    t_transient = float(ctx.scene.accuracy["accuracy"].get("t_transient", 0.0))
     for row, run in zip(axes, runs):
         cl = run["classification"]
         head = f"{vary} = {run['value']:g}: " if vary else ""
@@ -42,8 +51,9 @@ def _fig_trajectories(ctx, folder, written):
         row[0].set_ylabel("angle (rad)")
         row[0].set_title(head, fontsize=9)
         row[0].legend(fontsize=7, loc="lower left")
-        wrap = lambda a: (np.asarray(a) + 0.5 * math.pi) % math.pi - 0.5 * math.pi  # noqa: E731
-        row[1].plot(wrap(run["phi"]), wrap(run["theta"]), ",", alpha=0.6)
+        settled = t >= min(t_transient, 0.5 * t[-1])
+        row[1].plot(*_wrapped_line(np.asarray(run["phi"])[settled], np.asarray(run["theta"])[settled]), lw=0.7)
+        row[1].set_title(f"after the transient (t̃ ≥ {t[settled][0]:.3g})", fontsize=8)
         row[1].set_xlabel(r"$\phi$ mod π")
         row[1].set_ylabel(r"$\theta$ mod π")
         row[1].set_xlim(-0.5 * math.pi, 0.5 * math.pi)
@@ -186,6 +196,15 @@ def _fig_transitions(ctx, folder, written):
                 label=r"$\dot\gamma^*_{tt}$ (smallest TT)")
     ax.set_xlabel(r"$\eta_{in}^*$")
     ax.set_ylabel(r"$\dot\gamma^*$")
+    # the transitions span decades as η_in* grows: log axes keep every value readable
+    values = np.concatenate([np.ravel(np.asarray(t[k], dtype=float)) for k in ("shear_rate_tb", "shear_rate_tt")])
+    values = values[np.isfinite(values) & (values > 0)]
+    if values.size and values.max() > 10 * values.min():
+        ax.set_yscale("log")
+    eta = np.asarray(t["eta_in"], dtype=float)
+    if eta.min() > 0 and eta.max() > 5 * eta.min():
+        ax.set_xscale("log")
+    ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     fig.tight_layout()
     save_scene_figure(ctx, fig, folder, "transitions", written)
