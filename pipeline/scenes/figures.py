@@ -121,31 +121,56 @@ def _coefficient_curves(cs_trees: dict, a: np.ndarray) -> dict:
             for label, t in cs_trees.items()}
 
 
-def _fig_coefficients(ctx, folder, written, cs_trees: dict, data=None):
+#: the mesh data each coefficient function is fitted to: (family, column)
+_MESH_DATA = {"F1": ("phi0", "energy_muR0sq"), "F2": ("phi90", "F2_data_muR0sq"), "alpha12": ("phi0", "alpha12"),
+              "f2": ("phi0", "f2_direct"), "f3": ("phi0", "f3_direct")}
+_SET_WORDS = {"calibrated": "calibrated", "fixed_fits": "fixed fits"}
+
+
+def _fig_coefficients(ctx, folder, written, cs_trees: dict, fits=None, equilibria=None):
+    """The five coefficient functions of each set; each panel with the α13 range its own
+    fit covers (dotted, the set's colour) and the mesh states it was fitted to (filled:
+    fitted, open: not used)."""
     plt = pyplot()
     a = np.linspace(-0.2, 0.6, 401)
     curves = _coefficient_curves(cs_trees, a)
-    fig, axes = plt.subplots(1, 5, figsize=(17, 3.4))
+    fig, axes = plt.subplots(1, 5, figsize=(17, 3.6))
     titles = {"F1": r"$F_1^*$ ($\mu R_0^2$)", "F2": r"$F_2^*$ ($\mu R_0^2$)",
               "alpha12": r"$\alpha_{12}$", "f2": r"$f_2$", "f3": r"$f_3$"}
     for ax, n in zip(axes, ("F1", "F2", "alpha12", "f2", "f3")):
         for i, (label, fns) in enumerate(curves.items()):
-            ax.plot(a, fns[n], "-" if label != "fixed_fits" else "--", color=f"C{i}", label=label)
-            rng = cs_trees[label].get("alpha13_range")
-            if rng:  # the α13 range the set was fitted on
+            ax.plot(a, fns[n], "-" if label != "fixed_fits" else "--", color=f"C{i}",
+                    label=_SET_WORDS.get(label, label))
+            fit = (fits or {}).get(n) if label != "fixed_fits" else None
+            rng = fit["alpha13_range"] if fit else cs_trees[label].get("alpha13_range")
+            if rng:
                 for edge in rng:
                     ax.axvline(edge, color=f"C{i}", lw=0.6, ls=":")
+        _mesh_points(ax, n, equilibria)
         ax.set_title(titles[n], fontsize=9)
         ax.set_xlabel(r"$\alpha_{13}$")
-    if data:
-        for fam, key, ax in (("phi0", "energy_muR0sq", axes[0]),):
-            d = data.get(fam, {})
-            if "alpha13" in d and key in d:
-                ax.plot(d["alpha13"], d[key], "k.", ms=3, label="mesh, φ = 0")
+        ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
-    fig.suptitle("coefficient functions (dotted: the α13 range each set was fitted on)", fontsize=9)
+    fig.suptitle("coefficient functions; dotted: the α13 range each function was fitted on; "
+                 "points: the mesh states (filled: fitted)", fontsize=9)
     fig.tight_layout()
     save_scene_figure(ctx, fig, folder, "coefficients", written)
+
+
+def _mesh_points(ax, name: str, equilibria) -> None:
+    fam, column = _MESH_DATA[name]
+    d = (equilibria or {}).get(fam, {})
+    if "alpha13" not in d or column not in d:
+        return
+    x, y = np.asarray(d["alpha13"], dtype=float), np.asarray(d[column], dtype=float)
+    used = np.asarray(d.get("fitted", np.ones_like(x)), dtype=bool)
+    ok = np.isfinite(x) & np.isfinite(y)
+    if name == "F2":  # F2 is a construction from the π/2 states, not a least-squares fit to them
+        ax.plot(x[ok], y[ok], "k.", ms=4, label="mesh: F(π/2) − F1")
+        ax.legend(fontsize=6)
+        return
+    ax.plot(x[ok & used], y[ok & used], "k.", ms=4, label=f"mesh ({'φ = 0' if fam == 'phi0' else 'φ = π/2'})")
+    ax.plot(x[ok & ~used], y[ok & ~used], "o", mfc="none", mec="0.5", ms=3, label="mesh, not fitted")
 
 
 def _fig_comparison_curves(ctx, folder, written):
@@ -284,11 +309,13 @@ def draw_figures(ctx, folder: Path, written: list) -> None:
         t = r["calibration"]
         _fig_coefficients(ctx, folder, written, {"calibrated": t["coefficient_set"],
                                                  "fixed_fits": _fixed_fits_tree()},
-                          data=t.get("equilibria"))
+                          fits=t.get("fits"), equilibria=t.get("equilibria"))
     elif c == "calibration_sensitivity":
         _fig_sensitivity(ctx, folder, written, r["sensitivity"])
     elif c == "comparison":
-        _fig_coefficients(ctx, folder, written, r["comparison"]["coefficients"])
+        source = r.get("potentials") or r.get("calibration") or {}
+        _fig_coefficients(ctx, folder, written, r["comparison"]["coefficients"], fits=source.get("fits"),
+                          equilibria=source.get("equilibria"))
         _fig_comparison_curves(ctx, folder, written)
     elif c == "thresholds":
         fig_thresholds(ctx, folder, written)

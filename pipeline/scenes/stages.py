@@ -46,7 +46,8 @@ def _run_potentials(ctx: Context, stage):
     tree = {"coefficient_set": coefficient_set_tree(cs), "source": str(path),
             "sha256": stage.params["sha256"],
             "fits": {n: f.as_dict() for n, f in cal.fits.items()},
-            "provenance": to_tree(cal.provenance), "parameters": to_tree(cal.parameters)}
+            "provenance": to_tree(cal.provenance), "parameters": to_tree(cal.parameters),
+            "equilibria": to_tree(cal.equilibria)}
     return tree, {}, None
 
 
