@@ -12,6 +12,7 @@ import sys
 
 from pipeline import __version__
 from pipeline.commands.printing import print_json, print_table
+from pipeline.progress import QUIET_ENV
 
 # Subcommand groups, imported when the parser is built; each module keeps its
 # heavy imports (numba kernels, meshes) inside its handlers so that `--help` is fast.
@@ -41,6 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="rbcshear",
         description="Red blood cells in shear flow: reduced model, membrane mesh, calibration.")
     parser.add_argument("--version", action="version", version=f"rbcshear {__version__}")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no progress bars (they are shown on stderr only when it is a terminal)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND",
                                 parser_class=OneLineArgumentParser)
     sub.required = True
@@ -66,6 +69,8 @@ def main(argv=None) -> int:
         warnings.filterwarnings("ignore", category=RuntimeWarning)
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.quiet:
+        os.environ[QUIET_ENV] = "1"
     try:
         result = args.handler(args)
     except (ValueError, FileNotFoundError, OSError) as exc:

@@ -29,6 +29,7 @@ import time
 from pathlib import Path
 
 from pipeline.commands import finite_float, format_value
+from pipeline.progress import progress_enabled
 
 # The handlers' imports (the mesh, the fits and matplotlib) are lazy, inside them: the command line
 # imports this module to build its parser, and `rbcshear --help` must start fast.
@@ -243,7 +244,7 @@ def _barrier_blocks(n: int, phis: list, alphas: list, timings: dict):
     with_ref = any(abs(math.sin(math.radians(p))) < 1e-12 and math.cos(math.radians(p)) > 0 for p in phis)
     grid_deg = list(phis) if with_ref else [0.0] + list(phis)
     bar = None
-    if sys.stderr.isatty():
+    if progress_enabled():
         from tqdm import tqdm
         bar = tqdm(total=len(grid_deg) * (1 + len(alphas)), desc="barrier", file=sys.stderr, leave=False)
     t = time.perf_counter()

@@ -30,9 +30,11 @@ import math
 import os
 import sys
 from pathlib import Path
+
 from pipeline.commands import finite_float, format_value
 from pipeline.commands.uncertainty import (add_uncertainty_arguments, check_uncertainty_arguments,
                                            print_uncertainty, run_uncertainty)
+from pipeline.progress import progress_enabled
 
 # The handlers' imports (the calibration, the dynamics and matplotlib) are lazy, inside them: the command line
 # imports this module to build its parser, and `rbcshear --help` must start fast.
@@ -215,7 +217,7 @@ def run_calibrate(args) -> dict:
         extra["F2_window"] = tuple(args.f2_window)
     try:
         cal = calibrate(args.vertices, args.shear_modulus, args.bending_rigidity, args.area, args.volume,
-                        progress=True, preset=args.preset, seed=args.seed, local_area=not args.no_local_area,
+                        progress=progress_enabled(), preset=args.preset, seed=args.seed, local_area=not args.no_local_area,
                         powers=powers or None, command=_command_line(args, out), phi90_branch=args.phi90_branch,
                         both_branches=args.both_branches, F2_construction=args.f2, **extra)
     except ValueError as exc:
@@ -416,7 +418,7 @@ def run_compare(args) -> dict:
         raise ValueError(f"--potentials: {exc}") from None
     sets = {"calibrated": cal.coefficient_set(f"calibrated ({path.name})"), "fixed_fits": FIXED_FITS}
     bar = None
-    if sys.stderr.isatty():
+    if progress_enabled():
         from tqdm import tqdm
         bar = tqdm(total=len(sets) * (2 + len(rates)), desc="compare", file=sys.stderr, leave=False)
     try:

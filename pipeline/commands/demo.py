@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.progress import progress_enabled
+
 # Lazy imports: the heavy modules (reduced_model's kernels, mesh_sim, matplotlib) are
 # imported inside the handlers. Every command module is imported to build the parser, and
 # importing them all would make `rbcshear --help` take ≈ 1.9 s instead of ≈ 0.1 s
@@ -28,7 +30,7 @@ MAX_DEMO_POINTS = 2000
 
 def _progress(iterable, desc):
     from tqdm import tqdm
-    return tqdm(iterable, desc=desc, disable=not sys.stderr.isatty(), file=sys.stderr, leave=False)
+    return tqdm(iterable, desc=desc, disable=not progress_enabled(), file=sys.stderr, leave=False)
 
 
 def demo_handler(args) -> dict:

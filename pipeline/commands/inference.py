@@ -26,6 +26,7 @@ line naming the flag, exit status 2.
 from __future__ import annotations
 
 from pipeline.commands import finite_float, format_value
+from pipeline.progress import progress_enabled
 
 # Lazy imports: the heavy modules (reduced_model's kernels, scipy.optimize, matplotlib) are
 # imported inside the handler. Every command module is imported to build the parser, and
@@ -148,7 +149,7 @@ def run_infer(args) -> dict:
             raise ValueError(f"--data {exc}") from None
     coefficients, described = resolve_coefficients(args.coefficients)
     problem = Problem(coefficients, targets(data), fit, cell, args.potential, workers=args.workers)
-    if sys.stderr.isatty():
+    if progress_enabled():
         sys.stderr.write(f"infer: {len(problem.targets)} groups at {len(problem.conditions)} conditions ...\n")
     result = infer(problem, max_evaluations=args.max_evaluations, scan_points=args.scan_points,
                    starts=args.starts)

@@ -20,6 +20,7 @@ import sys
 
 from pipeline import __version__
 from pipeline.commands.printing import json_safe
+from pipeline.progress import progress_enabled
 
 # the minimizer's small BLAS calls gain nothing from threads on a shared 2-core machine
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -302,7 +303,7 @@ def _stretch_curve(args, rest, mode: str, values: list):
     from mesh_sim.stretch import stretch_displacement_control, stretch_force_control
 
     bar = None
-    if sys.stderr.isatty():
+    if progress_enabled():
         from tqdm import tqdm
 
         bar = tqdm(total=len(values), file=sys.stderr, unit="state", desc=f"stretch ({mode})")

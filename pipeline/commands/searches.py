@@ -25,6 +25,7 @@ import argparse
 
 from pipeline.commands import finite_float, positive_int
 from pipeline.commands.printing import print_table
+from pipeline.progress import progress_bar
 
 
 # Lazy imports: the heavy modules (reduced_model's kernels, mesh_sim, matplotlib) are
@@ -125,7 +126,9 @@ def transitions_handler(args) -> dict:
                             fa_shape_term=bool(args.fa_shape_term))
     settings = _map_settings(args)
     found, notes = {}, {}
+    bar = progress_bar(2, "transitions")
     for k in ("TB", "TT"):
+        bar.set_postfix_str(f"{k} search" + ("" if args.no_finite_run else " + finite-run bisection"))
         try:
             found[k] = transition(model, k, tol, brackets[k], settings,
                                   finite_run=not args.no_finite_run)
@@ -135,6 +138,9 @@ def transitions_handler(args) -> dict:
             if brackets[k] is not None:
                 raise ValueError(f"--bracket-{k.lower()}: {exc}") from None
             raise
+        finally:
+            bar.update(1)
+    bar.close()
     tb, tt = found["TB"], found["TT"]
 
     def field(t, name):
@@ -225,9 +231,18 @@ def sweep_handler(args) -> dict:
     if args.t_measure is not None:
         acc = acc.but(t_measure=_check_positive("--t-measure", args.t_measure))
     cont = None if args.continuation == "none" else name
-    res = sweeps.grid_sweep(factory, {name: values}, acc, None, continuation=cont,
-                            direction="up" if args.continuation != "down" else "down",
-                            workers=args.workers)
+    bar = progress_bar(len(values), "sweep")
+
+    def advance(chunk):
+        bar.n = chunk.done
+        bar.refresh()
+
+    try:
+        res = sweeps.grid_sweep(factory, {name: values}, acc, None, continuation=cont,
+                                direction="up" if args.continuation != "down" else "down",
+                                workers=args.workers, on_chunk=advance)
+    finally:
+        bar.close()
     names = res.regime_names
     return {name: values, "regime": list(names),
             "ratio": [[int(p), int(q)] if r == "locked" else None

@@ -16,6 +16,7 @@ their checks (one line naming the flag, exit status 2) and the table.
 from __future__ import annotations
 
 from pipeline.commands import finite_float, format_value
+from pipeline.progress import progress_enabled
 
 # Lazy imports: the handler imports the dynamics (pipeline.experiments.uncertainty) inside
 # it; this module is imported to build the parser, and `rbcshear --help` must start fast.
@@ -71,7 +72,7 @@ def run_uncertainty(args, cal) -> dict:
     from pipeline.experiments.uncertainty import transition_uncertainty
 
     bar = None
-    if sys.stderr.isatty():
+    if progress_enabled():
         from tqdm import tqdm
         bar = tqdm(desc="uncertainty", file=sys.stderr, leave=False)
 

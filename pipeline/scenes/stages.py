@@ -10,7 +10,6 @@ callable run once the entry is safely stored (e.g. removing a finished sweep fil
 from __future__ import annotations
 
 import math
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -20,7 +19,7 @@ import numpy as np
 from pipeline import units as U
 from pipeline.calibration.comparison import compare
 from pipeline.calibration.potentials_file import default_provenance, read_potentials, write_potentials
-from pipeline.progress import progress_bar
+from pipeline.progress import progress_bar, progress_enabled
 from pipeline.results import coefficient_set_tree, to_tree
 from pipeline.scenes.context import Context
 from pipeline.scenes.models import (ModelFactory, grid_points, make_accuracy, make_map_settings,
@@ -58,7 +57,7 @@ def _run_calibration(ctx: Context, stage):
     p = stage.params
     cal = calibrate(n_vertices=p["n_vertices"], shear_modulus=p["shear_modulus"],
                     bending_rigidity=p["bending_rigidity"], area=p["area"], volume=p["volume"],
-                    progress=ctx.progress and sys.stderr.isatty(),
+                    progress=ctx.progress and progress_enabled(),
                     **{k: p[k] for k in ("phi90_branch", "F2_construction") if k in p})
     if not cal.provenance:
         cal.provenance = default_provenance(command="rbcshear run", scene=ctx.scene.name)
@@ -371,8 +370,17 @@ def _run_comparison(ctx: Context, stage):
     acc = make_accuracy(params["accuracy"])
     if model["eta_mb"] is None and not model["fa_shape_term"]:  # what compare() covers
         source = "pipeline.calibration.comparison.compare"
-        result = compare(sets, model["eta_in"], model["potential"], list(task["shear_rates"]),
-                         acc, tol=task["tol"], settings=make_map_settings(params["map"]))
+        bar = progress_bar(4 + 2 * len(task["shear_rates"]), stage.name, ctx.progress)
+
+        def step(message):
+            bar.set_postfix_str(str(message)[:40])
+            bar.update(1)
+
+        try:
+            result = compare(sets, model["eta_in"], model["potential"], list(task["shear_rates"]),
+                             acc, tol=task["tol"], settings=make_map_settings(params["map"]), progress=step)
+        finally:
+            bar.close()
     else:
         source = ("reduced_model.searches.transitions and reduced_model.sweeps "
                   "(pipeline.scenes.stages.compare_fallback)")

@@ -30,3 +30,23 @@ def test_records_print_as_aligned_columns(capsys):
     assert all(r.index("locked" if "locked" in r else "intermittent") == head.index("regime") for r in rows)
     assert "0.04, 0.03 Pa" in out
     assert "a_long_key_name_beyond_24_characters  1" in out
+
+
+def test_quiet_silences_progress(monkeypatch):
+    """Progress bars show only on a terminal, and never with --quiet (RBCSHEAR_QUIET)."""
+    import sys
+
+    from pipeline.cli import main
+    from pipeline.progress import QUIET_ENV, progress_enabled
+
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    monkeypatch.delenv(QUIET_ENV, raising=False)
+    assert progress_enabled()
+    monkeypatch.setenv(QUIET_ENV, "1")
+    assert not progress_enabled()
+    monkeypatch.delenv(QUIET_ENV)
+    assert main(["--quiet", "factors", "--axes", "1", "0.25", "1", "--json"]) == 0
+    assert not progress_enabled()
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: False)
+    monkeypatch.delenv(QUIET_ENV)
+    assert not progress_enabled()
