@@ -112,5 +112,20 @@ def save_figure(fig, stem, scene: str, formats=("png", "pdf")) -> list[Path]:
     return written
 
 
+def write_pvd(path, datasets: list, time_label: str = "") -> Path:
+    """A ParaView collection (``.pvd``) of VTU files: ``datasets`` is [(time, file name
+    relative to the .pvd)]; ParaView opens the series with ``time`` as its time axis
+    (``time_label`` says in a comment what it is, e.g. "force (pN)"). Written atomically."""
+    path = Path(path)
+    rows = "\n".join(f'    <DataSet timestep="{float(t):.10g}" group="" part="0" file="{name}"/>'
+                      for t, name in datasets)
+    note = f"  <!-- timestep: {time_label} -->\n" if time_label else ""
+    text = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
+            f"{note}  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n")
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(text)
+    return path
+
+
 __all__ = ["remove_stale_temps", "check_output_file", "check_output_dir", "atomic_path",
-           "figure_metadata", "save_figure"]
+           "figure_metadata", "save_figure", "write_pvd"]

@@ -20,6 +20,7 @@ import sys
 
 from pipeline import __version__
 from pipeline.commands.printing import json_safe
+from pipeline.outputs import write_pvd
 from pipeline.progress import progress_enabled
 
 # the minimizer's small BLAS calls gain nothing from threads on a shared 2-core machine
@@ -156,6 +157,21 @@ def _rest_state(args, relax=True):
         model = EnergyModel.from_reference(m.vertices, m.faces, 135.0, 94.0, **params)
         return RestState(m.vertices, model, [], dict(n_vertices=n, seed=args.seed, relaxed=False))
     return build_rest_state(n, seed=args.seed, **params)
+
+
+def triangle_data(x, faces, x_rest=None) -> dict:
+    """Per-triangle (cell) data for ParaView: area (μm²) and, against the rest shape, the
+    area strain A/A0 − 1."""
+    import numpy as np
+
+    def areas(v):
+        a, b, c = (v[faces[:, k]] for k in range(3))
+        return 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+
+    out = {"area_um2": areas(np.asarray(x))}
+    if x_rest is not None:
+        out["area_strain"] = out["area_um2"] / areas(np.asarray(x_rest)) - 1.0
+    return out
 
 
 def _point_data(model, x, x_rest=None, constraints=None):
@@ -379,11 +395,17 @@ def _write_stretch_files(args, rest, curve, mode: str, datasets, result: dict) -
     order = np.argsort(forces)
     written = []
     width = len(str(len(curve.states)))
+    series = []
     for i, st in enumerate(curve.states):
         tag = f"f{st.record['force_pN']:.1f}pN" if mode == "force" else f"d{st.record['target_separation_um']:.2f}um"
         path = os.path.join(args.out, f"state_{i:0{width}d}_{tag}.vtu")
-        write_mesh(path, st.x, rest.faces, _point_data(rest.model, st.x, rest.vertices))
+        write_mesh(path, st.x, rest.faces, _point_data(rest.model, st.x, rest.vertices),
+                   cell_data=triangle_data(st.x, rest.faces, rest.vertices))
         written.append(path)
+        series.append((st.record["force_pN"] if mode == "force" else st.record["target_separation_um"],
+                       os.path.basename(path)))
+    written.append(str(write_pvd(os.path.join(args.out, "stretch.pvd"), series,
+                                 "force (pN)" if mode == "force" else "bead separation (um)")))
     if datasets is not None:
         written += plot_mills_comparison(
             forces[order], curve.column("L1_um")[order], curve.column("L3_um")[order],
@@ -423,4 +445,4 @@ def print_stretch(result: dict) -> None:
         print(f"wrote {len(result['written'])} files")
 
 
-__all__ = ["register", "run_mesh", "run_stretch", "print_stretch", "MAX_FORCE_PN", "STATE_KEYS"]
+__all__ = ["register", "run_mesh", "run_stretch", "print_stretch", "triangle_data", "MAX_FORCE_PN", "STATE_KEYS"]

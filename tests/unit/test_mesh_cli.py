@@ -3,6 +3,7 @@ import json
 import subprocess
 import sys
 
+import meshio
 import numpy as np
 import pytest
 
@@ -51,6 +52,17 @@ def test_stretch_json_and_files(capsys, tmp_path):
     assert "mills_comparison.png" in names and "mills_comparison.pdf" in names
     assert not [n for n in names if n.startswith(".tmp")]
     assert err == ""  # no progress bar when stderr is not a terminal
+    # a ParaView series: the collection lists every state with its force as the time
+    import re
+    pvd = (out_dir / "stretch.pvd").read_text()
+    listed = re.findall(r'timestep="([^"]+)"[^>]*file="([^"]+)"', pvd)
+    assert [float(t) for t, _ in listed] == [0.0, 40.0]
+    assert sorted(f for _, f in listed) == sorted(n for n in names if n.endswith(".vtu"))
+    # cell data: the area strain is ~0 at rest and positive somewhere when stretched
+    rest, pulled = (meshio.read(out_dir / f) for _, f in listed)
+    assert np.abs(rest.cell_data["area_strain"][0]).max() < 1e-3
+    assert np.isclose(rest.cell_data["area_um2"][0].sum(), 135.0, rtol=1e-3)
+    assert pulled.cell_data["area_strain"][0].max() > 1e-3
 
 
 def test_stretch_displacement_control_and_patch_fraction(capsys):
