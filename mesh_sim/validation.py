@@ -15,7 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-DATA_DIR = Path(__file__).resolve().parents[1] / "data"
+#: the Mills 2004 data: copied into the package by the build (mesh_sim/_data), else the
+#: source tree's data/ (an editable install)
+DATA_DIR = (Path(__file__).resolve().parent / "_data" if (Path(__file__).resolve().parent / "_data").is_dir()
+            else Path(__file__).resolve().parents[1] / "data")
 MILLS_FILES = {
     "primary": "mills2004_optical_tweezers.csv",
     "alt": "mills2004_alt_digitisation.csv",

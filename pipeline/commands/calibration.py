@@ -35,6 +35,7 @@ from pipeline.commands import finite_float, format_value
 from pipeline.commands.uncertainty import (add_uncertainty_arguments, check_uncertainty_arguments,
                                            print_uncertainty, run_uncertainty)
 from pipeline.progress import progress_enabled
+from pipeline.resources import shipped_calibration_file
 
 # The handlers' imports (the calibration, the dynamics and matplotlib) are lazy, inside them: the command line
 # imports this module to build its parser, and `rbcshear --help` must start fast.
@@ -56,7 +57,7 @@ LABELS = {"F1": r"$F_1^*$ ($\mu R_0^2$)", "F2": r"$F_2^*$ ($\mu R_0^2$)", "alpha
 
 def shipped_potentials() -> Path:
     """The calibration file shipped with the package (``data/calibration_N578.h5``)."""
-    return Path(__file__).resolve().parents[2] / "data" / "calibration_N578.h5"
+    return shipped_calibration_file()
 
 
 

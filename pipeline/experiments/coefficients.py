@@ -11,10 +11,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from pipeline.calibration.potentials_file import PotentialsFileError, read_potentials
+from pipeline.resources import shipped_calibration_file
 from reduced_model.coefficients import FIXED_FITS, CoefficientSet
 
 #: the calibration shipped with the package (the file pipeline.scenes.vocabulary names too)
-SHIPPED_CALIBRATION = Path(__file__).resolve().parents[2] / "data" / "calibration_N578.h5"
+SHIPPED_CALIBRATION = shipped_calibration_file()
 #: the names that are not files (``fixed_fits`` is the scenes' spelling of ``fixed``)
 COEFFICIENT_CHOICES = ("fixed", "fixed_fits", "shipped")
 _ACCEPTED = "fixed, shipped, or the path of a potentials file (.h5) written by rbcshear calibrate"

@@ -13,6 +13,7 @@ from pathlib import Path
 #: Accuracy presets (integration settings of reduced_model.simulate.Accuracy, the
 #: section-map settings of reduced_model.searches.MapSettings and the default search
 #: tolerances), measured against converged references: docs/accuracy.md.
+from pipeline.resources import bundled_scenes_dir, shipped_calibration_file, shipped_data_dir
 from reduced_model.presets import ACCURACY_PRESETS
 
 
@@ -20,13 +21,13 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 #: bundled scenes (the paper's figures, the calibration, the comparison)
-BUNDLED_SCENES_DIR = REPO_ROOT / "scenes"
+BUNDLED_SCENES_DIR = bundled_scenes_dir()
 
 
 #: the shipped calibration file (coefficients = "shipped"); written by `rbcshear calibrate`
-SHIPPED_CALIBRATION = REPO_ROOT / "data" / "calibration_N578.h5"
+SHIPPED_CALIBRATION = shipped_calibration_file()
 #: shipped measured data (a scene's [data] files are looked up here after the scene's folder)
-DATA_DIR = REPO_ROOT / "data"
+DATA_DIR = shipped_data_dir()
 
 
 COMPUTE_KINDS = ("trajectory", "staircase", "phase_diagram", "transitions", "lock_window",
