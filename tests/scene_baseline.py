@@ -43,7 +43,9 @@ def rbcshear(*args, cwd, cache) -> dict:
 
 
 def plan_fingerprint(plan: dict) -> dict:
-    """A dry-run (or run) JSON without its volatile fields."""
+    """A dry-run (or run) JSON without its volatile fields; the checkout's own path, where a
+    text names a file in it, is written <repo> (a clone elsewhere plans the same)."""
+    plan = json.loads(json.dumps(plan).replace(json.dumps(str(REPO))[1:-1], "<repo>"))
     fp = {k: v for k, v in plan.items()
           if k not in VOLATILE_PLAN_KEYS and k not in ("outputs", "summary_numbers", "seconds")}
     fp["stages"] = [{k: v for k, v in s.items() if k not in VOLATILE_STAGE_KEYS}
