@@ -256,12 +256,17 @@ def sweep_handler(args) -> dict:
 
 def print_sweep(result: dict) -> None:
     name = "U_e" if "U_e" in result else "shear_rate"
-    print(f"{name:>14s} {'regime':>13s} {'ratio':>6s} {'f_theta':>12s} {'f_phi':>12s} {'rho':>10s}")
+    # the two ratios of the figures, named as there: the rotation number f_θ/f_φ and its
+    # bounded form f_θ/(f_θ + f_φ) (0 in TT, 1 in TB; pipeline.scenes.figure_style.theta_fraction)
+    print(f"{name:>14s} {'regime':>13s} {'ratio':>6s} {'f_theta':>12s} {'f_phi':>12s} {'f_th/f_phi':>11s} "
+          f"{'f_th/(f_th+f_phi)':>17s}")
     for i, x in enumerate(result[name]):
         r = result["ratio"][i]
+        ft, fp = result["f_theta"][i], result["f_phi"][i]
+        frac = ft / (ft + fp) if ft + fp > 0 else float("nan")
         print(f"{x:14.8g} {result['regime'][i]:>13s} {(f'{r[0]}:{r[1]}' if r else '-'):>6s} "
-              f"{result['f_theta'][i]:12.6g} {result['f_phi'][i]:12.6g} "
-              f"{result['rotation_number'][i]:10.5g}")
+              f"{ft:12.6g} {fp:12.6g} {result['rotation_number'][i]:11.5g} {frac:17.5g}")
+    print("(frequencies in rotations, changes of π, per unit γ̇t)")
     print(f"({result['seconds']:.2f} s; continuation: {result['continuation']})")
 
 
