@@ -73,14 +73,19 @@ def _transition_value(ctx, kind):
     return _finite(np.atleast_1d(t[f"shear_rate_{kind}"])[0])
 
 
+def _against_transition(ctx, t, kind: str):
+    """(γ̇* of the transition ``kind`` or None, the sweep's γ̇* over it (or γ̇* itself when
+    unknown), the points in the regime that transition bounds, the swinging statistics)."""
+    g = _transition_value(ctx, kind)
+    gstar = np.asarray(t["shear_rate"], dtype=float).ravel()
+    mask = regime_labels(t).ravel() == kind.upper()
+    return g, (gstar / g if g else gstar), mask, t["swinging"]
+
+
 def fig_swinging(ctx, folder, written, t):
     plt = pyplot()
-    g_tt = _transition_value(ctx, "tt")
-    gstar = np.asarray(t["shear_rate"], dtype=float).ravel()
-    tt = regime_labels(t).ravel() == "TT"
-    s = t["swinging"]
+    g_tt, xs, tt, s = _against_transition(ctx, t, "tt")
     fig, axes = plt.subplots(2, 2, figsize=(9, 6.5))
-    xs = gstar / g_tt if g_tt else gstar
     for ax, key, title, log in ((axes[0, 0], "theta_mean", r"$\langle\theta\rangle$ (rad, mod π)", False),
                                 (axes[0, 1], "theta_amplitude", r"$\theta$ peak-to-peak (rad)", True),
                                 (axes[1, 0], "alpha13_mean", r"$\langle\alpha_{13}\rangle$", False),
@@ -100,11 +105,7 @@ def fig_swinging(ctx, folder, written, t):
 
 def fig_tumbling(ctx, folder, written, t):
     plt = pyplot()
-    g_tb = _transition_value(ctx, "tb")
-    gstar = np.asarray(t["shear_rate"], dtype=float).ravel()
-    tb = regime_labels(t).ravel() == "TB"
-    s = t["swinging"]
-    xs = gstar / g_tb if g_tb else gstar
+    g_tb, xs, tb, s = _against_transition(ctx, t, "tb")
     fig, axes = plt.subplots(2, 2, figsize=(9, 6.5))
     panels = ((axes[0, 0], np.asarray(t["f_theta"]).ravel(), r"$f_\theta/\dot\gamma$ (tumbling)"),
               (axes[0, 1], wrap_angle(np.asarray(s["phi_mean"]).ravel()), r"$\langle\phi\rangle$ (rad, mod π)"),
