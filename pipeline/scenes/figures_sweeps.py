@@ -163,6 +163,14 @@ def fig_branches(ctx, folder, written, sweeps):
     save_scene_figure(ctx, fig, folder, "branches", written)
 
 
+def _map_axes(ax, t) -> None:
+    """A map's two axes: labelled with their parameter and unit, log where the grid is."""
+    for i, (scale, label) in enumerate(((ax.set_xscale, ax.set_xlabel), (ax.set_yscale, ax.set_ylabel))):
+        if is_log_spaced(t, i):
+            scale("log")
+        label(axis_label(t, i))
+
+
 def fig_regime_map(ctx, folder, written, name, t):
     plt = pyplot()
     labels = regime_labels(t).astype(str)
@@ -182,12 +190,7 @@ def fig_regime_map(ctx, folder, written, name, t):
                   shading="nearest")
     ax.legend([Patch(color=colors[i]) for i in range(len(cats))], cats, fontsize=7, ncol=6,
               loc="upper center", bbox_to_anchor=(0.5, -0.15))
-    if is_log_spaced(t, 0):
-        ax.set_xscale("log")
-    if is_log_spaced(t, 1):
-        ax.set_yscale("log")
-    ax.set_xlabel(axis_label(t, 0))
-    ax.set_ylabel(axis_label(t, 1))
+    _map_axes(ax, t)
     ax.set_title(ctx.scene.summary or ctx.scene.name, fontsize=9)
     fig.tight_layout()
     save_scene_figure(ctx, fig, folder, "regimes" if name in ("sweep", "ks_closed_form") else f"regimes_{name}", written)
@@ -201,12 +204,7 @@ def fig_map_values(ctx, folder, written, name, t, key, label, what):
     values = theta_fraction(t) if key == "theta_fraction" else np.asarray(t[key], dtype=float)
     mesh = ax.pcolormesh(x, y, values.T, shading="nearest", cmap="viridis")
     fig.colorbar(mesh, ax=ax, label=label)
-    if is_log_spaced(t, 0):
-        ax.set_xscale("log")
-    if is_log_spaced(t, 1):
-        ax.set_yscale("log")
-    ax.set_xlabel(axis_label(t, 0))
-    ax.set_ylabel(axis_label(t, 1))
+    _map_axes(ax, t)
     fig.tight_layout()
     save_scene_figure(ctx, fig, folder, what if name in ("sweep", "ks_closed_form") else f"{what}_{name}", written)
 
