@@ -20,7 +20,7 @@ from pipeline.exports import lazy_exports
 
 _EXPORTS = {
     "cell": ("CellParameters", "scaled_barrier"),
-    "data": ("Measurements", "Group", "MeasurementsError", "read_measurements", "compare_with_groups"),
+    "data": ("Measurements", "Group", "MeasurementsError", "read_measurements"),
     "predictions": ("threshold_stresses", "tank_treading", "tank_treading_of_models", "THRESHOLD_KEYS",
                     "search_transitions", "search_one"),
     "coefficients": ("coefficient_set_named", "SHIPPED_CALIBRATION", "COEFFICIENT_CHOICES"),

@@ -4,7 +4,7 @@
 shear rates), each group summarised by its median and quartiles.
 
 Measurements of single cells scatter (donors differ); a prediction is compared with the
-distribution of a group, not with one number: :func:`compare_with_groups` says, per group,
+distribution of a group, not with one number: :func:`pipeline.scenes.report.tank_treading_numbers` says, per group,
 whether the prediction lies between the measured quartiles.
 """
 from __future__ import annotations
@@ -158,19 +158,5 @@ def _outer_viscosity(path, col, header, given):
                             f"or state it (outer_viscosity) where the file is named")
 
 
-def compare_with_groups(groups: list, predicted: list) -> list[dict]:
-    """Per group: the measured median and quartiles, the prediction, and whether it lies
-    between the quartiles (``inside``; None when there is no prediction)."""
-    out = []
-    for g, p in zip(groups, predicted):
-        row = g.as_dict()
-        ok = p is not None and math.isfinite(p)
-        row["predicted"] = float(p) if ok else None
-        row["inside_quartiles"] = bool(g.q25 <= p <= g.q75) if ok else None
-        row["relative_to_median"] = float(p / g.median - 1.0) if ok and g.median else None
-        out.append(row)
-    return out
-
-
-__all__ = ["Measurements", "Group", "MeasurementsError", "read_measurements", "compare_with_groups",
+__all__ = ["Measurements", "Group", "MeasurementsError", "read_measurements",
            "QUANTITY_COLUMNS", "SHEAR_RATE_COLUMN", "OUTER_VISCOSITY_COLUMN", "GROUP_RATIO"]

@@ -67,10 +67,6 @@ _OTHER_RATIO_COLORS = ("#e69f00", "#56b4e9", "#009e73", "#f0e442", "#0072b2", "#
                        "#8c510a", "#35978f", "#762a83", "#b2182b")
 
 
-def regime_group(label: str) -> str:
-    return label if label in REGIME_COLORS else "locked p:q"
-
-
 def regime_color(label: str) -> str:
     """The colour of a regime label (TT, TB, intermittent, failed, or a ratio "p:q"): fixed,
     so a regime looks the same in every figure."""
@@ -125,4 +121,4 @@ def regime_scatter(ax, x, y, labels, annotate=True):
 
 
 __all__ = ["REGIME_COLORS", "pyplot", "axis_label", "is_log_spaced", "save_scene_figure",
-           "wrap_angle", "regime_group", "regime_color", "theta_fraction", "regime_scatter", "LOCKED_COLORS"]
+           "wrap_angle", "regime_color", "theta_fraction", "regime_scatter", "LOCKED_COLORS"]
