@@ -4,7 +4,8 @@ required").
 **Key.** A stage's result is stored under
 
     sha256(JSON{stage, params, inputs: {input stage: its key}, package version,
-                code: sha256 of the source files of the modules that compute it})
+                code: sha256 of the source files of the modules that compute it,
+                results_schema: the results-file layout version})
 
 so a change of a parameter, of an upstream result, of the package version or of the
 code (one byte of any listed module) gives another key: the old entry is simply not
@@ -38,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline import __version__
+from pipeline.results import SCHEMA_VERSION, read_tree, write_tree
 
 ENV_VAR = "RBCSHEAR_CACHE"
 DEFAULT_DIR = ".rbcshear-cache"
@@ -126,62 +128,13 @@ def stage_key(stage: str, params: dict, inputs: dict, code: str, version: str | 
     """The cache key of a stage (see the module docstring)."""
     if version is None:
         version = __version__
+    # the results layout's version too: an entry in an older layout is simply not found
     return sha256_bytes(canonical_json({"stage": stage, "params": params, "inputs": inputs,
-                                        "version": version, "code": code}).encode())
+                                        "version": version, "code": code,
+                                        "results_schema": SCHEMA_VERSION}).encode())
 
 
-# --- result trees in HDF5 -------------------------------------------------------------
-def write_tree(path, tree: dict) -> None:
-    """Write a nested dict to HDF5: dicts → groups, numpy arrays → datasets (strings as
-    UTF-8), every other value (numbers, str, bool, None, lists) → a JSON attribute.
-    Not atomic by itself: write to a temporary path (``outputs.atomic_path``)."""
-    import h5py
-
-    def put(group, d):
-        for key, value in d.items():
-            key = str(key)
-            if "/" in key or key in (".", ""):
-                raise ValueError(f"result key {key!r} cannot be an HDF5 name")
-            if isinstance(value, dict):
-                put(group.create_group(key), value)
-            elif isinstance(value, np.ndarray):
-                if value.dtype.kind in "OUS":
-                    ds = group.create_dataset(key, data=np.asarray(value, dtype=object).astype(str).astype(object),
-                                              dtype=h5py.string_dtype())
-                    ds.attrs["__kind__"] = "str"
-                else:
-                    group.create_dataset(key, data=value)
-            else:
-                group.attrs[key] = json.dumps(_plain(value), allow_nan=True)
-
-    with h5py.File(path, "w") as fh:
-        fh.attrs["__schema__"] = "rbcshear.tree"
-        put(fh, tree)
-
-
-def read_tree(path) -> dict:
-    """Inverse of :func:`write_tree`."""
-    import h5py
-
-    def get(group):
-        out = {}
-        for key, value in group.attrs.items():
-            if key.startswith("__"):
-                continue
-            out[key] = json.loads(value)
-        for key, item in group.items():
-            if isinstance(item, h5py.Group):
-                out[key] = get(item)
-            elif item.attrs.get("__kind__") == "str":
-                out[key] = np.asarray(item.asstr()[()], dtype=object)
-            else:
-                out[key] = item[()]
-        return out
-
-    with h5py.File(path, "r") as fh:
-        if fh.attrs.get("__schema__") != "rbcshear.tree":
-            raise ValueError(f"{path}: not a result tree")
-        return get(fh)
+# --- result trees in HDF5: pipeline.results (re-exported here for the cache's users)
 
 
 # --- one run at a time per key ------------------------------------------------------

@@ -1,16 +1,42 @@
-"""The result tree: what a stage returns, the cache stores and a results file holds
-(nested dicts of numbers, strings, lists and arrays), and the coefficient-set tree.
+"""The result tree and its file: what a stage returns, the cache stores and a results
+file holds (nested dicts of numbers, strings, lists and arrays), how it is written to HDF5
+and read back (:func:`write_tree`, :func:`read_tree`, :func:`load`), and the
+coefficient-set tree.
+
+**The file layout** (schema ``rbcshear.results``, version :data:`SCHEMA_VERSION`;
+docs/files.md), in the habits of CF and H5MD:
+
+- the root carries ``schema`` and ``schema_version`` (attributes);
+- a dict is a group; a number (int, float) is a scalar dataset and an array or a list of
+  numbers a dataset, each with a ``units`` attribute (UDUNITS; ``1`` for dimensionless)
+  and a ``long_name`` where the key is terse (:mod:`pipeline.quantities`);
+- words are string attributes, yes/no flags boolean attributes, a missing value (None) an
+  empty attribute; arrays of words are string datasets;
+- a list that is not a flat array of numbers or words is a group marked
+  ``rbcshear_kind = "list"`` whose members are named ``0``, ``1``, …
+
+Version 0 (``__schema__ = "rbcshear.tree"``, every non-array value a JSON string) is
+still read. A file of another schema, or of a newer version, is refused with the reason.
 
 At the bottom of :mod:`pipeline`: the scenes, the calibration and the commands use it; it
 imports none of them.
 """
 from __future__ import annotations
 
+import json
 from dataclasses import asdict, is_dataclass
 
 import numpy as np
 
+from pipeline.quantities import FUNCTION_UNIT_KEYS, describe
 from reduced_model.coefficients import CoefficientSet, Polynomial
+
+#: the results-file schema this package writes, and the version of its layout
+SCHEMA = "rbcshear.results"
+SCHEMA_VERSION = 1
+#: attribute names the layout reserves on groups (a dataset's attributes are all the layout's)
+_RESERVED = ("schema", "schema_version", "rbcshear_kind")
+_OLD_SCHEMA = "rbcshear.tree"
 
 
 def to_tree(value):
@@ -25,15 +51,221 @@ def to_tree(value):
     if is_dataclass(value) and not isinstance(value, type):
         return to_tree(asdict(value))
     if isinstance(value, (list, tuple)):
-        items = [to_tree(v) for v in value]
-        if any(isinstance(v, (dict, np.ndarray)) for v in items):
-            return {f"item_{i}": v for i, v in enumerate(items)}
-        return items
+        return [to_tree(v) for v in value]
     if isinstance(value, np.generic):
         return value.item()
     if value is None or isinstance(value, (bool, int, float, str)):
         return value
     return str(value)
+
+
+# --- the results file ---------------------------------------------------------------------
+class ResultsTree(dict):
+    """A results file read by :func:`load`: the tree as a dict, and beside it ``units`` and
+    ``long_names`` (dicts keyed by the ``/``-joined path of each dataset), ``schema`` and
+    ``schema_version``."""
+
+    def __init__(self, tree, units, long_names, schema, version):
+        super().__init__(tree)
+        self.units, self.long_names = units, long_names
+        self.schema, self.schema_version = schema, version
+
+    def unit(self, path: str) -> str:
+        """The unit of the number at ``path`` (``"stages/sweep/shear_rate"``)."""
+        return self.units[path.strip("/")]
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+
+
+def _flat_array(value: list):
+    """A list as one array when it is a flat (or rectangular) array of numbers, flags or
+    words; else None (it becomes a list group)."""
+    if not value:
+        return np.zeros(0)
+    if all(isinstance(v, str) for v in value):
+        return np.asarray(value, dtype=object)
+    if all(isinstance(v, (bool, np.bool_)) for v in value):
+        return np.asarray(value, dtype=bool)
+    if all(_is_number(v) for v in value):
+        return np.asarray(value, dtype=float if any(isinstance(v, (float, np.floating)) for v in value) else np.int64)
+    if all(isinstance(v, list) and v and all(_is_number(x) for x in v) for v in value) \
+            and len({len(v) for v in value}) == 1:
+        return np.asarray(value)
+    return None
+
+
+def _put_dataset(group, key, data, unit_key, function_unit, kind=None, parent=None):
+    import h5py  # lazy: h5py loads only when a file is written
+
+    if data.dtype.kind in "OUS":
+        ds = group.create_dataset(key, data=np.asarray(data, dtype=object).astype(str).astype(object),
+                                  dtype=h5py.string_dtype())
+    else:
+        ds = group.create_dataset(key, data=data)
+        if data.dtype.kind != "b":
+            unit, long_name = describe(unit_key, parent)
+            if function_unit and unit_key in FUNCTION_UNIT_KEYS:
+                unit = function_unit
+            ds.attrs["units"] = unit
+            if long_name:
+                ds.attrs["long_name"] = long_name
+    if kind:
+        ds.attrs["rbcshear_kind"] = kind
+
+
+def _put(group, key, value, unit_key, function_unit, parent=None):
+    """Write one value of the tree under ``key`` (see the module docstring for the layout)."""
+    import h5py  # lazy: h5py loads only when a file is written
+
+    if isinstance(value, dict):
+        _put_group(group.create_group(key, track_order=True), value, function_unit, key)
+    elif isinstance(value, np.ndarray):
+        _put_dataset(group, key, value, unit_key, function_unit, parent=parent)
+    elif isinstance(value, (list, tuple)):
+        value = list(value)
+        flat = _flat_array(value)
+        if flat is not None:
+            _put_dataset(group, key, flat, unit_key, function_unit, kind="list", parent=parent)
+        else:
+            sub = group.create_group(key, track_order=True)
+            sub.attrs["rbcshear_kind"] = "list"
+            for i, v in enumerate(value):
+                _put(sub, str(i), v, unit_key, function_unit, parent)
+    elif isinstance(value, (bool, np.bool_)):
+        group.attrs[key] = np.bool_(value)
+    elif _is_number(value):
+        _put_dataset(group, key, np.asarray(value), unit_key, function_unit, parent=parent)
+    elif value is None:
+        group.attrs[key] = h5py.Empty("f8")
+    else:
+        group.attrs[key] = str(value)
+
+
+def _put_group(group, tree: dict, function_unit=None, name=None) -> None:
+    if isinstance(tree.get("units"), str):
+        function_unit = tree["units"]
+    for key, value in tree.items():
+        key = str(key)
+        if "/" in key or key in (".", ""):
+            raise ValueError(f"result key {key!r} cannot be an HDF5 name")
+        if key in _RESERVED:
+            raise ValueError(f"result key {key!r} is reserved by the results-file layout")
+        _put(group, key, value, key, function_unit, name)
+
+
+def write_tree(path, tree: dict) -> None:
+    """Write a result tree to HDF5 in the layout of :data:`SCHEMA` version
+    :data:`SCHEMA_VERSION` (module docstring). Not atomic by itself: write to a temporary
+    path (``pipeline.outputs.atomic_path``)."""
+    import h5py  # lazy: h5py loads only when a file is written
+
+    with h5py.File(path, "w", track_order=True) as fh:
+        fh.attrs["schema"] = SCHEMA
+        fh.attrs["schema_version"] = SCHEMA_VERSION
+        _put_group(fh, tree)
+
+
+def _attr_value(value):
+    import h5py  # lazy: h5py loads only when a file is read
+
+    if isinstance(value, h5py.Empty):
+        return None
+    if isinstance(value, bytes):
+        return value.decode()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return value
+
+
+def _get(item, path, units, long_names):
+    import h5py  # lazy: h5py loads only when a file is read
+
+    if isinstance(item, h5py.Group):
+        out = {}
+        for key, value in item.attrs.items():
+            if key not in _RESERVED:
+                out[key] = _attr_value(value)
+        for key, child in item.items():
+            out[key] = _get(child, f"{path}/{key}" if path else key, units, long_names)
+        if item.attrs.get("rbcshear_kind") == "list":
+            return [out[k] for k in sorted(out, key=int)]
+        return out
+    if "units" in item.attrs:
+        units[path] = _attr_value(item.attrs["units"])
+    if "long_name" in item.attrs:
+        long_names[path] = _attr_value(item.attrs["long_name"])
+    if h5py.check_string_dtype(item.dtype) is not None:
+        data = item.asstr()[()]
+        if item.ndim == 0:
+            return data
+        data = np.asarray(data, dtype=object)
+    else:
+        data = item[()]
+        if item.ndim == 0:
+            return data.item()
+    return data.tolist() if item.attrs.get("rbcshear_kind") == "list" else data
+
+
+def _get_version0(group):
+    """The layout of version 0: every non-array value a JSON attribute."""
+    import h5py  # lazy: h5py loads only when a file is read
+
+    out = {}
+    for key, value in group.attrs.items():
+        if not key.startswith("__"):
+            out[key] = json.loads(value)
+    for key, item in group.items():
+        if isinstance(item, h5py.Group):
+            out[key] = _get_version0(item)
+        elif item.attrs.get("__kind__") == "str":
+            out[key] = np.asarray(item.asstr()[()], dtype=object)
+        else:
+            out[key] = item[()]
+    return out
+
+
+def load(path) -> ResultsTree:
+    """Read a results file (a scene's ``NAME_results.h5``, a trajectories file, a cache
+    entry's ``result.h5``): numbers as Python numbers and numpy arrays, words as str, lists
+    as lists, with each dataset's unit in ``.units``. A file of another schema, or of a
+    schema version this package does not know, raises ``ValueError`` saying why."""
+    import h5py  # lazy: h5py loads only when a file is read
+
+    try:
+        fh = h5py.File(path, "r")
+    except (OSError, FileNotFoundError) as exc:
+        raise ValueError(f"{path}: not a readable HDF5 file ({exc})") from None
+    with fh:
+        schema = _attr_value(fh.attrs.get("schema", fh.attrs.get("__schema__")))
+        if schema == _OLD_SCHEMA:
+            return ResultsTree(_get_version0(fh), {}, {}, schema, 0)
+        if schema != SCHEMA:
+            hint = (" (a potentials file: read it with pipeline.calibration.potentials_file.read_potentials)"
+                    if schema == "rbcshear.potentials" else "")
+            raise ValueError(f"{path}: schema {schema!r} is not an rbcshear results file "
+                             f"(expected {SCHEMA!r}){hint}")
+        version = _attr_value(fh.attrs.get("schema_version"))
+        if not isinstance(version, int) or not 0 < version <= SCHEMA_VERSION:
+            raise ValueError(f"{path}: results schema version {version!r} is not one this rbcshear "
+                             f"{_package_version()} reads (versions 0–{SCHEMA_VERSION}); "
+                             "read it with the rbcshear that wrote it, or upgrade")
+        units, long_names = {}, {}
+        tree = _get(fh, "", units, long_names)
+        return ResultsTree(tree, units, long_names, schema, version)
+
+
+def read_tree(path) -> dict:
+    """The tree of a results file as a plain dict (:func:`load` without the units)."""
+    return dict(load(path))
+
+
+def _package_version() -> str:
+    from pipeline import __version__  # lazy: pipeline/__init__ is light, but keeps this module standalone
+    return __version__
 
 
 def coefficient_set_tree(cs) -> dict:
@@ -53,4 +285,5 @@ def coefficient_set_from_tree(tree: dict):
                           alpha13_range=tuple(rng) if rng else None)
 
 
-__all__ = ["to_tree", "coefficient_set_tree", "coefficient_set_from_tree"]
+__all__ = ["SCHEMA", "SCHEMA_VERSION", "ResultsTree", "to_tree", "write_tree", "read_tree", "load",
+           "coefficient_set_tree", "coefficient_set_from_tree"]

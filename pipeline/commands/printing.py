@@ -8,20 +8,13 @@ import json
 import math
 import sys
 
-#: the unit a key's suffix names (the package's naming convention: docs/files.md)
-UNIT_SUFFIXES = (("_per_s", "1/s"), ("_mpas", "mPa·s"), ("_Pa", "Pa"), ("_deg", "deg"), ("_rad", "rad"),
-                 ("_hz", "Hz"), ("_um", "μm"), ("_pN", "pN"), ("_pNum", "pN·μm"), ("_muR0sq", "μR0²"),
-                 ("_J", "J"), ("_seconds", "s"), ("_s", "s"))
+from pipeline.quantities import display_unit
 
 
 def unit_of(key: str) -> str:
-    """The unit a key's suffix names ('' when it names none, e.g. a reduced quantity)."""
-    if key == "seconds":
-        return "s"
-    for suffix, unit in UNIT_SUFFIXES:
-        if key.endswith(suffix):
-            return unit
-    return ""
+    """The unit a key's suffix names ('' when it names none, e.g. a reduced quantity);
+    the vocabulary is :mod:`pipeline.quantities`, shared with the results files."""
+    return display_unit(key)
 
 
 def json_safe(value):
@@ -95,5 +88,4 @@ def print_table(result: dict, indent: str = "") -> None:
             print(f"{indent}{key:<{width}s}  {format_cell(value)}" + (f" {unit}" if unit else ""))
 
 
-__all__ = ["json_safe", "print_json", "print_table", "print_records", "format_cell", "unit_of",
-           "UNIT_SUFFIXES"]
+__all__ = ["json_safe", "print_json", "print_table", "print_records", "format_cell", "unit_of"]

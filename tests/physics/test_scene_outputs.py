@@ -8,17 +8,24 @@ import textwrap
 import numpy as np
 import pytest
 
+import sys
+from pathlib import Path
+
 from pipeline.cache import Cache, read_tree
 from pipeline.commands.scenes import run_scene
 from pipeline.scenes import SHIPPED_CALIBRATION, bundled_scenes
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from results_layout import layout_problems  # noqa: E402
 
 
 def run(tmp_path, name, text):
     path = tmp_path / f"{name}.toml"
     path.write_text(textwrap.dedent(text).replace("NAME", name))
     result = run_scene(path, cache=Cache(tmp_path / "cache"), log=None, progress=False)
-    tree = read_tree(tmp_path / "out" / name / f"{name}_results.h5")
-    return result, tree["stages"]
+    file = tmp_path / "out" / name / f"{name}_results.h5"
+    assert layout_problems(file) == []
+    return result, read_tree(file)["stages"]
 
 
 @pytest.fixture

@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from results_layout import layout_problems, results_files  # noqa: E402
 from scene_baseline import BASELINE, LONG_SCENES, close, plan_fingerprint, scene_path  # noqa: E402
 
 from pipeline.cli import main  # noqa: E402
@@ -74,3 +75,7 @@ def test_key_numbers_unchanged(fresh, name):
     result = run_json("run", scene_path(name), "--no-progress")
     assert close(without_source_hashes(result["summary_numbers"]),
                  without_source_hashes(BASE[name]["summary_numbers"]), RTOL) == []
+    # and what it wrote describes itself (issue 13.1): numbers with units, schema version
+    files = results_files(fresh)
+    assert files
+    assert [p for f in files for p in layout_problems(f)] == []

@@ -1,0 +1,194 @@
+"""What each number in a result is: its unit and, where the key is terse, its long name
+(the vocabulary of results files, tables and JSON; docs/files.md).
+
+One definition serves the results files (the ``units`` and ``long_name`` attributes of every
+dataset, :mod:`pipeline.results`) and the printed tables (:func:`display_unit`).
+
+**Units** are UDUNITS strings as the CF conventions use them (``um``, ``pN``, ``pN um``,
+``s-1``, ``mPa s``, ``degree``), ``1`` for a dimensionless number, and two units of the
+model that UDUNITS does not know: ``mu R0^2`` (energy in units of the shear modulus times
+R0², spec 0; 1 μR0² = 64.46 pN·μm) and ``tau-1`` (per time unit τ = η0R0/μ). The reduced
+model's quantities are dimensionless: times are strains t̃ = γ̇t, shear rates are
+γ̇* = γ̇τ, frequencies are rotations (changes of π, spec 1.4) per unit γ̇t.
+
+**Rules**, first match wins: an exact name in :data:`QUANTITIES`; a unit suffix of
+:data:`UNIT_SUFFIXES` (the package's naming convention: ``force_pN``, ``theta_mean_deg``);
+a prefix of :data:`PREFIXES` (``n_`` counts); else the unit is unknown (``""``): a test
+keeps every number the bundled scenes write known.
+"""
+from __future__ import annotations
+
+#: unit suffix of a key → (UDUNITS unit, the unit as printed); longer suffixes first
+UNIT_SUFFIXES = (("_pN_per_um", "pN/um", "pN/μm"), ("_n_per_m", "N/m", "N/m"),
+                 ("_per_s", "s-1", "1/s"), ("_mpas", "mPa s", "mPa·s"), ("_Pa", "Pa", "Pa"),
+                 ("_deg", "degree", "deg"), ("_rad", "rad", "rad"), ("_hz", "Hz", "Hz"),
+                 ("_um2", "um2", "μm²"), ("_um3", "um3", "μm³"), ("_um", "um", "μm"),
+                 ("_pNum", "pN um", "pN·μm"), ("_pN", "pN", "pN"), ("_muR0sq", "mu R0^2", "μR0²"),
+                 ("_J", "J", "J"), ("_seconds", "s", "s"), ("_s", "s", "s"),
+                 ("_per_tau", "tau-1", "1/τ"), ("_per_gamma", "1", "per γ̇"))
+
+_STRAIN = "1"
+_F = "rotations (changes of pi) per unit strain gamma_dot t"
+#: exact names → (unit, long name or None)
+QUANTITIES: dict[str, tuple[str, str | None]] = {
+    # the reduced model's state and its statistics (spec 1)
+    "t": (_STRAIN, "time as strain gamma_dot t"),
+    "measured_time": (_STRAIN, "duration of the measured run, as strain gamma_dot t"),
+    "theta": ("rad", "inclination angle theta of the long axis to the flow"),
+    "phi": ("rad", "membrane (tank-treading) phase phi"),
+    "alpha13": ("1", "elongation alpha13 = (a1 - a3)/(a1 + a3)"),
+    "alpha12": ("1", "in-plane asymmetry alpha12 of the ellipsoid axes"),
+    "theta_mean": ("rad", "time-mean inclination angle"), "theta_amplitude": ("rad", "half the range of theta"),
+    "phi_mean": ("rad", "time-mean membrane phase"), "phi_amplitude": ("rad", "half the range of phi"),
+    "alpha13_mean": ("1", "time-mean elongation"), "alpha13_amplitude": ("1", "half the range of alpha13"),
+    "alpha13_min": ("1", None), "alpha13_max": ("1", "largest elongation the coefficient set allows"),
+    "alpha13_range": ("1", "alpha13 range the polynomial was fitted over"),
+    "cycle_alpha13": ("1", "elongation over one cycle"), "cycle_start": (_STRAIN, "strain at which the cycle starts"),
+    "orbit_phi": ("rad", None), "section_theta": ("rad", "theta at the return-map section"),
+    "section_phi": ("rad", "phi at the return-map section"),
+    "start": ("rad", "return map: phase at one crossing of the section"),
+    "next": ("rad", "return map: phase at the next crossing"),
+    "y_final": ("1", "final state (theta rad, phi rad, alpha13)"),
+    "theta_rotations": ("1", "number of changes of pi of theta in the measured run"),
+    "phi_rotations": ("1", "number of changes of pi of phi in the measured run"),
+    "f_theta": ("1", "rotation frequency of theta, " + _F), "f_phi": ("1", "rotation frequency of phi, " + _F),
+    "f_theta_stderr": ("1", "standard error of f_theta"), "f_phi_stderr": ("1", "standard error of f_phi"),
+    "rotation_number": ("1", "f_theta/(f_theta + f_phi)"),
+    "rotation_number_stderr": ("1", "standard error of the rotation number"),
+    "ratio_p": ("1", "p of the p:q locking ratio"), "ratio_q": ("1", "q of the p:q locking ratio"),
+    "ratio": ("1", "p:q locking ratio"),
+    "lock_residual": ("rad", "mismatch of the p:q return after q turns"),
+    "envelope_change": ("1", "relative change of the oscillation envelope over the measured run"),
+    "f_over_shear_rate": ("1", "tank-treading frequency over shear rate (revolutions per unit strain)"),
+    "tank_treading_frequency": ("1", "tank-treading frequency over shear rate (revolutions per unit strain)"),
+    # parameters of the reduced model (spec 1.2)
+    "shear_rate": ("1", "reduced shear rate gamma_dot* = gamma_dot tau"),
+    "reduced_shear_rate": ("1", "reduced shear rate gamma_dot* = gamma_dot tau"),
+    "eta_in": ("1", "reduced inner viscosity eta_in* = eta_in/eta0"),
+    "reduced_inner_viscosity": ("1", "reduced inner viscosity eta_in* = eta_in/eta0"),
+    "outer_viscosity": ("mPa s", "outer (suspending) viscosity eta0"),
+    "eta_eff": ("1", "reduced effective viscosity of the membrane phase equation"),
+    "eta_mb": ("1", "reduced membrane viscosity"), "membrane_viscosity_ratio": ("1", "membrane viscosity ratio"),
+    "U_e": ("1", "reduced elastic energy barrier U_e"), "barrier_scale": ("1", "factor on the energy barrier"),
+    "value": ("1", "value of the varied parameter (its unit is the axis's)"),
+    "levels": ("1", None), "aspect": ("1", "aspect ratio of the ellipsoid"),
+    "axes": ("1", "ellipsoid semi-axes a1, a2, a3 in units of R0"),
+    "B": ("1", "Keller-Skalak parameter B"), "theta_tt": ("rad", "tank-treading inclination angle"),
+    "T_tt": (_STRAIN, "tank-treading period, as strain gamma_dot t"),
+    "regime": ("1", "regime code (its name in regime_names)"), "status": ("1", "status code of the run"),
+    "shape": ("1", "shape of the grid"), "G": ("rad", "cycle function G(phi): advance of phi over q turns minus q pi"),
+    "cycles": ("1", "cycles found: (phi in rad, stable)"),
+    "lower": ("1", "lower edge of the locking window in U_e"), "upper": ("1", "upper edge of the locking window in U_e"),
+    "width": ("1", "width of the locking window in U_e"), "offset": ("1", "offset in U_e of the edge checks"),
+    "phi_lower": ("rad", None), "phi_upper": ("rad", None), "stable_phis_mid": ("rad", None),
+    "coexistence": ("1", "U_e intervals with two stable cycles"), "max_cycles": ("1", None),
+    "extrapolated_shear_rates": ("1", "reduced shear rates outside the fitted alpha13 range"),
+    "ratio_to_fixed_fits": ("1", None), "range": ("1", "alpha13 range compared over"),
+    "largest_step_mismatch": ("mu R0^2", "largest mismatch of energy change and work over one step"),
+    "energy_change": ("mu R0^2", None), "cup_threshold": ("1", None),
+    "already_done": ("1", "points already computed"), "computed": ("1", "points computed"),
+    "points": ("1", "number of points"), "f_grid_points": ("1", None),
+    "F2_points_with_extrapolated_F1": ("1", None),
+    "reasons": ("1", None), "overridden": ("1", None), "snaps": ("1", None),
+    # calibration: fitted functions of alpha13 (spec 2.4)
+    "F1": ("mu R0^2", "free energy at phi = 0"), "F2": ("mu R0^2", "free-energy increase at phi = pi/2"),
+    "f2": ("1", "shape factor f2(alpha13)"), "f3": ("1", "shape factor f3(alpha13)"),
+    "f2_direct": ("1", "shape factor f2 of the mesh state's own ellipsoid"),
+    "f3_direct": ("1", "shape factor f3 of the mesh state's own ellipsoid"),
+    "powers": ("1", "powers of alpha13 of the polynomial's terms"),
+    "delta_F": ("mu R0^2", "free-energy change along the path"),
+    "delta_E_int": ("mu R0^2", "internal-energy change along the path"),
+    "work_spline": ("mu R0^2", "work of the bead forces (spline quadrature)"),
+    "work_trapezoid": ("mu R0^2", "work of the bead forces (trapezoidal quadrature)"),
+    "discrepancy_E_int": ("mu R0^2", None), "discrepancy_F": ("mu R0^2", None),
+    "discrepancy_F_trapezoid": ("mu R0^2", None), "relative": ("1", "relative discrepancy"),
+    "relative_discrepancy_F": ("1", None),
+    "calibrated_there": ("1", "calibrated value at the worst alpha13 (unit of the function)"),
+    "fixed_there": ("1", "fixed-fit value at the worst alpha13 (unit of the function)"),
+    "check": ("1", None), "at_alpha13": ("1", "alpha13 where the difference is largest"),
+    # the mesh (spec 2.2)
+    "mu": ("pN/um", "shear modulus"), "kappa": ("pN um", "bending rigidity"), "k2": ("1", "bond nonlinearity"),
+    "k_area": ("pN/um", "global area penalty"), "k_local": ("pN/um", "local area penalty"),
+    "k_volume": ("pN/um2", "volume penalty"), "tracer_stiffness": ("pN/um", "stiffness of the phase tracers"),
+    "mirror_stiffness": ("pN/um", None), "obtuse_band": ("1", "blend band of the obtuse-triangle switch"),
+    "reduced_volume": ("1", "reduced volume V/(4 pi R0^3/3)"),
+    "area_rel_dev": ("1", "relative deviation of the area from S"),
+    "volume_rel_dev": ("1", "relative deviation of the volume from V0"),
+    "asymmetry": ("1", None), "section_anisotropy": ("1", None), "round_anisotropy": ("1", None),
+    "a1_over_a2": ("1", None), "edge_max_over_min": ("1", None), "edge_rel_std": ("1", None),
+    "euler_number": ("1", "Euler characteristic V - E + F"), "rest_max_bond_strain": ("1", None),
+    "pulled_extreme_fraction_minus": ("1", None), "pulled_extreme_fraction_plus": ("1", None),
+    "F1_relative_floor": ("1", None), "f1_extrapolation": ("1", None), "F2_window": ("1", "alpha13 window"),
+    "jump_tol": ("1", None), "metastable_tol": ("1", None), "phi0_min_alpha13": ("1", None),
+    "phi90_max_alpha13": ("1", None), "max_alpha13": ("1", None),
+    "first_invalid_alpha13": ("1", None), "last_valid_alpha13": ("1", None),
+    "mode": ("1", "code of the protocol's mode"), "path": ("1", "index of the protocol path"),
+    "thin_axis": ("1", "index of the thinnest axis"), "seed": ("1", "random seed"),
+    "scale": ("1", None), "b0": ("um", None), "b1": ("um", None), "b2": ("um", None),
+    # bookkeeping
+    "seconds": ("s", "wall-clock time of the computation"), "evaluations": ("1", "number of evaluations"),
+    "stderr": ("1", "standard error (unit of the quantity)"),
+    "rms_residual": ("1", "RMS residual of the fit (unit of the function)"),
+    "coefficients_lowest_power_first": ("1", "polynomial coefficients (unit of the function)"),
+    "values": ("1", "polynomial coefficients, lowest power first (unit of the function)"),
+    "max_abs_difference": ("1", "(unit of the function)"), "max_rel_difference": ("1", None),
+    "rms_difference": ("1", "(unit of the function)"),
+    "slope": ("1", None), "tol": ("1", "tolerance"),
+    "uncertainty": ("1", None), "uncertainty_tb": ("1", None), "uncertainty_tt": ("1", None),
+    "shear_rate_tb": ("1", "reduced shear rate of the tumbling boundary"),
+    "shear_rate_tt": ("1", "reduced shear rate of the tank-treading boundary"),
+}
+
+#: keys whose unit is that of the fitted function they belong to: inside a dict with a
+#: ``units`` word (a fit of F1 in ``mu*R0^2``), they take that unit
+FUNCTION_UNIT_KEYS = frozenset({"coefficients_lowest_power_first", "stderr", "rms_residual", "values",
+                                "max_abs_difference", "rms_difference", "calibrated_there",
+                                "fixed_there", "check"})
+
+#: statistics named without their quantity (``holding_forces_pN/max``): the group's unit
+GENERIC_KEYS = frozenset({"max", "min", "median", "mean", "total", "q16", "q84", "q25", "q75"})
+
+#: key prefixes → unit (counts, point coordinates, polynomial terms)
+PREFIXES = (("n_", "1"), ("patches", "1"), ("point_", None), ("reduced_shear_rate_", "1"), ("shear_rate_", "1"),
+            ("a^", "1"), ("t_delta", _STRAIN))
+
+
+def describe(key: str, parent: str | None = None) -> tuple[str, str | None]:
+    """(unit, long name) of a result key: ``("", None)`` when the vocabulary does not know it.
+    ``point_X`` is described as ``X``; an unknown key in a group whose own name has a unit
+    (``timings_s/analysis``, ``n_states/phi0``) takes that unit."""
+    key = str(key)
+    unit, long_name = _describe(key)
+    if (not unit or key in GENERIC_KEYS) and parent and _describe(parent)[0]:
+        unit = _describe(parent)[0]
+    elif key in GENERIC_KEYS:
+        unit = "1"
+    return unit, long_name
+
+
+def _describe(key: str) -> tuple[str, str | None]:
+    if key in QUANTITIES:
+        return QUANTITIES[key]
+    for suffix, unit, _ in UNIT_SUFFIXES:
+        if key.endswith(suffix):
+            return unit, None
+    for prefix, unit in PREFIXES:
+        if key.startswith(prefix):
+            if unit is None:
+                return _describe(key[len(prefix):])
+            return unit, None
+    return "", None
+
+
+def display_unit(key: str) -> str:
+    """The unit a table prints beside a value, from the key's suffix ('' for reduced,
+    dimensionless quantities and for names without a unit suffix)."""
+    if key == "seconds":
+        return "s"
+    for suffix, _, shown in UNIT_SUFFIXES:
+        if key.endswith(suffix):
+            return shown if shown != "per γ̇" else ""
+    return ""
+
+
+__all__ = ["UNIT_SUFFIXES", "QUANTITIES", "FUNCTION_UNIT_KEYS", "GENERIC_KEYS", "PREFIXES", "describe", "display_unit"]
