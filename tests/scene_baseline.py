@@ -10,6 +10,7 @@ guard does not depend on the module layout it guards.
 Recapture (only when a change of behaviour is intended, and say so in the commit):
 
     python tests/scene_baseline.py            # every scene, about 3 minutes
+    python tests/scene_baseline.py --plans-only   # plans again, numbers kept (seconds)
 """
 from __future__ import annotations
 
@@ -99,7 +100,19 @@ def capture(names=None) -> dict:
         return out
 
 
+def capture_plans() -> dict:
+    """The stored baseline with every scene's plan taken again (numbers kept): for a change
+    that is meant to alter plans only (a default output format)."""
+    data = json.loads(BASELINE.read_text())
+    with tempfile.TemporaryDirectory() as tmp:
+        cache = Path(tmp) / "cache"
+        for name in data:
+            data[name]["plan"] = plan_fingerprint(rbcshear("run", scene_path(name), "--dry-run",
+                                                           cwd=tmp, cache=cache))
+    return data
+
+
 if __name__ == "__main__":
-    data = capture()
+    data = capture_plans() if "--plans-only" in sys.argv else capture()
     BASELINE.write_text(json.dumps(data, indent=1, sort_keys=True, ensure_ascii=False) + "\n")
     print(f"wrote {BASELINE}", file=sys.stderr)

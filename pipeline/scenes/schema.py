@@ -418,7 +418,7 @@ def parse_output(c: Checker, raw: dict, name: str, compute: str, model, axes: li
     folder = c.string(out_t, "folder", "output", f"rbcshear-out/{name}")
     if not folder.strip():
         c.fail("output.folder", "must not be empty")
-    formats = c.strings(out_t, "formats", "output", ["png", "pdf"], choices=FIGURE_FORMATS)
+    formats = c.strings(out_t, "formats", "output", ["png"], choices=FIGURE_FORMATS)
     if "plots" in out_t and compute not in PLOTS:
         c.fail("output.plots", f"applies to compute = staircase or phase_diagram (this scene "
                                f"computes {show_value(compute)})")
