@@ -19,9 +19,10 @@ import dataclasses
 import math
 import time
 
+from pipeline.concurrency import run_jobs
 from reduced_model.coefficients import FIXED_FITS, FUNCTION_NAMES, CoefficientSet, Polynomial
 
-__all__ = ["DEFAULT_SHEAR_RATES", "finite_or_none", "coefficient_table", "compare", "ratios",
+__all__ = ["DEFAULT_SHEAR_RATES", "finite_or_none", "coefficient_table", "compare", "transitions_concurrently", "ratios",
            "F2_construction_sets", "F2_construction_transitions"]
 
 #: shear rates (γ̇*) at which the TT frequency and swinging are compared by default
@@ -81,16 +82,43 @@ def _point(g, c, cs: CoefficientSet) -> dict:
     return point
 
 
+def transitions_concurrently(models: dict, tol: float, settings, workers: int | None = None,
+                             progress=None) -> dict:
+    """The TB and TT transition searches of every model of ``models`` ({name: model}),
+    independent of one another and with kernels that release the GIL, in a pool of
+    ``workers`` threads (all cores by default). Returns {(name, kind): (Transition or the
+    exception the search raised, seconds)}."""
+    from reduced_model.searches import transition  # lazy: see compare()
+
+    searches = [(name, kind) for name in models for kind in ("TB", "TT")]
+
+    def search(name, kind):
+        t0 = time.perf_counter()
+        try:
+            return transition(models[name], kind, tol, None, settings), time.perf_counter() - t0
+        except (ValueError, RuntimeError) as exc:
+            return exc, time.perf_counter() - t0
+
+    def searched(done, total):
+        if progress:
+            progress(f"transition searches: {done}/{total} done")
+
+    return dict(zip(searches, run_jobs([lambda n=n, k=k: search(n, k) for n, k in searches],
+                                       workers, searched)))
+
+
 def compare(coefficient_sets: dict, eta_in: float = 0.5, potential: str = "F0",
             shear_rates=DEFAULT_SHEAR_RATES, accuracy=None, tol: float = 1e-4, settings=None,
-            progress=None) -> dict:
+            progress=None, workers: int | None = None) -> dict:
     """Run the deformable model with every coefficient set and report side by side.
 
     coefficient_sets: {name: CoefficientSet}; eta_in: η_in* (> 0; η_mb* = 3.1 η_in*);
     potential: 'F0' or 'Fa'; shear_rates: γ̇* values (> 0) for the frequency/swinging
     table; accuracy: :class:`reduced_model.simulate.Accuracy` of those runs (default
     Accuracy()); tol: absolute tolerance of γ̇*_tb, γ̇*_tt; settings: MapSettings of the
-    searches; progress: optional callable(message).
+    searches; progress: optional callable(message); workers: threads of the transition
+    searches (default all cores, :func:`pipeline.concurrency.run_jobs`; the numbers do not
+    depend on it).
 
     Returns {name: {shear_rate_tb, shear_rate_tb_uncertainty, shear_rate_tt,
     shear_rate_tt_uncertainty, transitions (full records), coefficients, points: [{shear_rate,
@@ -105,7 +133,7 @@ def compare(coefficient_sets: dict, eta_in: float = 0.5, potential: str = "F0",
     # dynamics modules at the top would make that import take 0.99 s instead of 0.46 s (measured)
     from reduced_model.models import DeformableModel, require_finite
     from reduced_model.observables import classify  # lazy, as above
-    from reduced_model.searches import MapSettings, transition  # lazy, as above
+    from reduced_model.searches import MapSettings  # lazy, as above
     from reduced_model.simulate import Accuracy  # lazy, as above
 
     if not isinstance(coefficient_sets, dict) or not coefficient_sets:
@@ -120,25 +148,28 @@ def compare(coefficient_sets: dict, eta_in: float = 0.5, potential: str = "F0",
     tol = require_finite("tol", tol, positive=True)
     accuracy = accuracy if accuracy is not None else Accuracy()
     settings = settings if settings is not None else MapSettings()
+    models = {name: DeformableModel(rates[0] if rates else 0.1, eta_in, potential=potential, coefficients=cs)
+              for name, cs in coefficient_sets.items()}
+    found = transitions_concurrently(models, tol, settings, workers, progress)
     out = {}
     for name, cs in coefficient_sets.items():
         t0 = time.perf_counter()
-        model = DeformableModel(rates[0] if rates else 0.1, eta_in, potential=potential, coefficients=cs)
+        model = models[name]
         rec = {"eta_in": eta_in, "eta_mb": float(model.eta_mb), "potential": potential,
                "coefficients": coefficient_table(cs), "errors": {}}
         trans = {}
+        searching = 0.0
         for kind in ("TB", "TT"):
-            if progress:
-                progress(f"{name}: gamma*_{kind.lower()}")
-            try:
-                tr = transition(model, kind, tol, None, settings)
+            tr, seconds = found[(name, kind)]
+            searching += seconds
+            if isinstance(tr, Exception):
+                rec[f"shear_rate_{kind.lower()}"] = None
+                rec[f"shear_rate_{kind.lower()}_uncertainty"] = None
+                rec["errors"][kind] = str(tr).splitlines()[0]
+            else:
                 trans[kind] = tr.as_dict()
                 rec[f"shear_rate_{kind.lower()}"] = float(tr.shear_rate)
                 rec[f"shear_rate_{kind.lower()}_uncertainty"] = float(tr.uncertainty)
-            except (ValueError, RuntimeError) as exc:
-                rec[f"shear_rate_{kind.lower()}"] = None
-                rec[f"shear_rate_{kind.lower()}_uncertainty"] = None
-                rec["errors"][kind] = str(exc).splitlines()[0]
         rec["transitions"] = trans
         points = []
         for g in rates:
@@ -148,7 +179,8 @@ def compare(coefficient_sets: dict, eta_in: float = 0.5, potential: str = "F0",
         rec["points"] = points
         rec["extrapolated_shear_rates"] = [q["shear_rate"] for q in points
                                            if q["within_fitted_range"] is False]
-        rec["seconds"] = time.perf_counter() - t0
+        # this set's compute time: its two searches (run concurrently with the others) and its points
+        rec["seconds"] = searching + time.perf_counter() - t0
         out[name] = rec
     return out
 

@@ -8,9 +8,10 @@
 
     rbcshear transitions --model deformable --potential {F0,Fa} --eta-in X [--eta-mb X]
                          [--fa-shape-term] [--tol T] [--bracket-tb LO HI]
-                         [--bracket-tt LO HI] [--no-finite-run] [--json]
+                         [--bracket-tt LO HI] [--finite-run] [--json]
         → shear_rate_tb, shear_rate_tt (γ̇*, absolute tolerance T) with their
-          uncertainties, and the finite-run (count-bisection) estimates they correct.
+          uncertainties (both searches at once, one per core); with --finite-run also the
+          finite-run (count-bisection) estimates they correct (null without it).
 
     rbcshear sweep --model {fixed,deformable} ... --U-e LO HI N | --shear-rate LO HI N
                    [--log] [--continuation {none,up,down}] [--workers N] [--json]
@@ -25,6 +26,7 @@ import argparse
 
 from pipeline.commands import finite_float, positive_int
 from pipeline.commands.printing import print_table
+from pipeline.concurrency import run_jobs
 from pipeline.progress import progress_bar
 
 
@@ -125,22 +127,30 @@ def transitions_handler(args) -> dict:
     model = DeformableModel(1.0, eta_in, args.eta_mb, args.potential,
                             fa_shape_term=bool(args.fa_shape_term))
     settings = _map_settings(args)
+    finite_run = bool(args.finite_run) and not args.no_finite_run
     found, notes = {}, {}
-    bar = progress_bar(2, "transitions")
-    for k in ("TB", "TT"):
-        bar.set_postfix_str(f"{k} search" + ("" if args.no_finite_run else " + finite-run bisection"))
+
+    def search(k):
         try:
-            found[k] = transition(model, k, tol, brackets[k], settings,
-                                  finite_run=not args.no_finite_run)
+            return transition(model, k, tol, brackets[k], settings, finite_run=finite_run)
         except TransitionNotFound as exc:   # e.g. no TT at any γ̇* for a viscous cell
-            found[k], notes[k] = None, str(exc)
+            return str(exc)
         except ValueError as exc:
-            if brackets[k] is not None:
-                raise ValueError(f"--bracket-{k.lower()}: {exc}") from None
-            raise
-        finally:
-            bar.update(1)
+            return exc
+
+    # TB and TT are independent and their kernels release the GIL: both at once
+    bar = progress_bar(2, "transitions" + (" + finite-run bisections" if finite_run else ""))
+    results = run_jobs([lambda k=k: search(k) for k in ("TB", "TT")],
+                       progress=lambda done, total: bar.update(1))
     bar.close()
+    for k, res in zip(("TB", "TT"), results):
+        if isinstance(res, Exception):
+            if brackets[k] is not None:
+                raise ValueError(f"--bracket-{k.lower()}: {res}") from None
+            raise res
+        found[k] = None if isinstance(res, str) else res
+        if isinstance(res, str):
+            notes[k] = res
     tb, tt = found["TB"], found["TT"]
 
     def field(t, name):
@@ -154,7 +164,7 @@ def transitions_handler(args) -> dict:
            "potential": args.potential, "eta_in": eta_in, "eta_mb": model.eta_mb,
            "method": "saddle-node of the TB cycle (θ-section map) and of the TT cycle "
                      "(φ-section map), Brent's method in γ̇*",
-           "finite_run_method": None if args.no_finite_run else
+           "finite_run_method": None if not finite_run else
            "bisection on classify() counts with the default run (300 + up to 3000 /γ̇, "
            "60 rotations)",
            "notes": notes,
@@ -305,8 +315,11 @@ def register(sub) -> None:
     p.add_argument("--bracket-tt", dest="bracket_tt", type=finite_float, nargs=2, metavar=("LO", "HI"),
                    help="γ̇* interval around γ̇*_tt")
     p.add_argument("--rtol", type=finite_float, default=None, help="integrator tolerance (default 1e-9)")
+    p.add_argument("--finite-run", dest="finite_run", action="store_true",
+                   help="also bisect on classify() counts: the naive finite-run estimate and its "
+                        "bias against the saddle-node search (about 6x the time of the search)")
     p.add_argument("--no-finite-run", dest="no_finite_run", action="store_true",
-                   help="skip the naive count-bisection estimates (faster)")
+                   help="the default since issue 14 (kept so that scripts still run)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=transitions_handler, printer=print_transitions)
 

@@ -45,7 +45,7 @@ def add_uncertainty_arguments(p) -> None:
     p.add_argument("--sample-tol", type=finite_float, default=None, metavar="T",
                    help=f"absolute tolerance of each sample's searches in gamma* (default {DEFAULT_SAMPLE_TOL:g})")
     p.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="threads over the samples (default 1)")
+                   help="threads over the samples (default: all cores; the searches release the GIL)")
 
 
 def check_uncertainty_arguments(args) -> None:

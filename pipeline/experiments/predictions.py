@@ -15,11 +15,10 @@ viscosity, and tank-treading frequency and inclination over the shear rate.
 from __future__ import annotations
 
 import math
-import os
-from concurrent.futures import ThreadPoolExecutor, as_completed
 
 import numpy as np
 
+from pipeline.concurrency import run_jobs
 from pipeline.experiments.cell import CellParameters
 from reduced_model.coefficients import CoefficientSet
 from reduced_model.searches import MapSettings, TransitionNotFound, transition
@@ -47,41 +46,15 @@ def search_one(model, kind: str, tol: float = 1e-5, settings: MapSettings = MapS
 def search_transitions(tasks, tol: float = 1e-5, settings: MapSettings = MapSettings(),
                        workers: int | None = None, progress=None, finished=None) -> list:
     """The transition search of every (model, kind) of ``tasks`` (kind 'TB' or 'TT'), in a
-    pool of ``workers`` threads (default: os.cpu_count()). The section-map kernels release
+    pool of ``workers`` threads (:func:`pipeline.concurrency.run_jobs`). The section-map kernels release
     the GIL (nogil), so the searches run in parallel; each is the same computation as
     alone, so the numbers do not depend on the number of threads. Returns, in the order of
     ``tasks``, the :class:`~reduced_model.searches.Transition` or, where the search found no
     such transition, the reason (a str). ``progress(done, total)`` after each search, and
     ``finished(i)`` with the index of the task that finished."""
     tasks = list(tasks)
-    workers = max(1, int(workers or os.cpu_count() or 1))
-    out = [None] * len(tasks)
-
-    def one(i):
-        model, kind = tasks[i]
-        return i, search_one(model, kind, tol, settings)
-
-    def report(k, i):
-        if finished is not None:
-            finished(i)
-        if progress is not None:
-            progress(k + 1, len(tasks))
-
-    if workers == 1 or len(tasks) <= 1:
-        for i in range(len(tasks)):
-            out[i] = one(i)[1]
-            report(i, i)
-        return out
-    pool = ThreadPoolExecutor(max_workers=min(workers, len(tasks)))
-    try:
-        futures = [pool.submit(one, i) for i in range(len(tasks))]
-        for k, fut in enumerate(as_completed(futures)):
-            i, value = fut.result()
-            out[i] = value
-            report(k, i)
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-    return out
+    return run_jobs([lambda m=model, k=kind: search_one(m, k, tol, settings) for model, kind in tasks],
+                    workers, progress, finished)
 
 
 def threshold_stresses(coefficients: CoefficientSet, outer_viscosities_mpas, cell: CellParameters = CellParameters(),

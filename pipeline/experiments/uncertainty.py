@@ -32,11 +32,11 @@ import dataclasses
 import math
 import time
 from collections import Counter
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
 from pipeline.calibration.comparison import F2_construction_sets
+from pipeline.concurrency import run_jobs
 from pipeline.calibration.fits import tangent_F2
 from pipeline.calibration.protocol import refit
 from reduced_model.coefficients import FUNCTION_NAMES, CoefficientSet, Polynomial
@@ -214,22 +214,8 @@ def summarise(values) -> dict:
 
 
 def _run_all(jobs, workers, progress):
-    """Run the (callable) jobs, in threads when workers > 1; results in job order."""
-    if workers and workers > 1:
-        with ThreadPoolExecutor(max_workers=int(workers)) as ex:
-            futures = [ex.submit(j) for j in jobs]
-            out = []
-            for i, f in enumerate(futures):
-                out.append(f.result())
-                if progress:
-                    progress(i + 1, len(jobs))
-            return out
-    out = []
-    for i, j in enumerate(jobs):
-        out.append(j())
-        if progress:
-            progress(i + 1, len(jobs))
-    return out
+    """Run the (callable) jobs in a thread pool (default: all cores); results in job order."""
+    return run_jobs(jobs, workers, progress)
 
 
 def _validate(samples, seed, covariance_scale, kinds, eta_in, potential, tol):

@@ -19,6 +19,7 @@ import numpy as np
 from pipeline import units as U
 from pipeline.calibration.comparison import compare
 from pipeline.calibration.potentials_file import default_provenance, read_potentials, write_potentials
+from pipeline.concurrency import run_jobs
 from pipeline.progress import progress_bar, progress_enabled
 from pipeline.results import coefficient_set_tree, to_tree
 from pipeline.scenes.context import Context
@@ -32,7 +33,7 @@ from reduced_model.keller_skalak import ks_closed_form
 from reduced_model.models import DeformableModel
 from reduced_model.observables import classify, classify_run, return_map
 from reduced_model.searches import (MAP_CROSSED, SECTION_THETA, CycleFunction, MapSettings,
-                                    locking_window, transitions)
+                                    TransitionNotFound, locking_window, transition, transitions)
 from reduced_model.simulate import run, trajectory
 from reduced_model.sweeps import REGIME_CODES, sweep
 
@@ -246,41 +247,56 @@ def _run_ks_closed_form(ctx: Context, stage):
 
 
 def _run_transitions(ctx: Context, stage):
+    """Both transitions at every point of the grid: the 2 × points searches are independent
+    and release the GIL, so they run in one pool over all cores."""
     params = stage.params
     factory = ModelFactory(ctx.coefficient_set(stage))
     shape, points = grid_points(params["axes"])
     settings = make_map_settings(params["map"])
     acc = make_accuracy(params.get("accuracy") or {})
     brackets = {k: tuple(v) for k, v in (params.get("brackets") or {}).items() if v}
-    out = {}
     keys = ("eta_in", "outer_viscosity", "shear_rate_tb", "shear_rate_tt", "uncertainty_tb",
             "uncertainty_tt", "shear_rate_tb_per_s", "shear_rate_tt_per_s")
     arrays = {k: np.full(len(points), np.nan) for k in keys}
-    bar = progress_bar(len(points), "transitions", ctx.progress)
-    for i, pt in enumerate(points):
+    pps = []
+    for pt in points:
         pp = point_params(params["model"], pt)
         pp["shear_rate"] = 0.1  # ignored by the search (it varies γ̇*)
-        model = factory(pp)
-        entry = {"eta_in": pp["eta_in"], "outer_viscosity": pp["outer_viscosity"]}
+        pps.append(pp)
+    models = [factory(pp) for pp in pps]
+
+    def search(i, kind):
         try:
-            tr = transitions(model, params["tol"], settings, finite_run=params["finite_run"],
-                             finite_run_accuracy=acc, brackets=brackets)
+            return transition(models[i], kind, params["tol"], brackets.get(kind), settings,
+                              finite_run=params["finite_run"], finite_run_accuracy=acc)
+        except TransitionNotFound as exc:
+            return str(exc)           # not in the search range: said under "missing"
         except (ValueError, RuntimeError) as exc:
-            entry["error"] = str(exc).splitlines()[0]
-            tr = {}
+            return exc
+
+    jobs = [(i, kind) for i in range(len(points)) for kind in ("TB", "TT")]
+    bar = progress_bar(len(jobs), "transitions", ctx.progress)
+    found = run_jobs([lambda i=i, k=k: search(i, k) for i, k in jobs],
+                     progress=lambda done, total: bar.update(1))
+    bar.close()
+    out = {}
+    for i, pp in enumerate(pps):
+        entry = {"eta_in": pp["eta_in"], "outer_viscosity": pp["outer_viscosity"]}
         for kind in ("TB", "TT"):
-            if kind in tr:
-                entry[kind] = to_tree(tr[kind].as_dict())
+            tr = found[jobs.index((i, kind))]
+            if isinstance(tr, Exception):
+                entry.setdefault("error", str(tr).splitlines()[0])
+            elif isinstance(tr, str):
+                entry.setdefault("missing", {})[kind] = tr.splitlines()[0]
+            else:
+                entry[kind] = to_tree(tr.as_dict())
                 low = kind.lower()
-                arrays[f"shear_rate_{low}"][i] = tr[kind].shear_rate
-                arrays[f"uncertainty_{low}"][i] = tr[kind].uncertainty
-                arrays[f"shear_rate_{low}_per_s"][i] = float(
-                    U.shear_rate_per_s(tr[kind].shear_rate, pp["outer_viscosity"]))
+                arrays[f"shear_rate_{low}"][i] = tr.shear_rate
+                arrays[f"uncertainty_{low}"][i] = tr.uncertainty
+                arrays[f"shear_rate_{low}_per_s"][i] = float(U.shear_rate_per_s(tr.shear_rate, pp["outer_viscosity"]))
         arrays["eta_in"][i] = pp["eta_in"]
         arrays["outer_viscosity"][i] = pp["outer_viscosity"]
         out[f"point_{i}"] = entry
-        bar.update(1)
-    bar.close()
     return {"points": out, **arrays}, {}, None
 
 

@@ -17,8 +17,8 @@ ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("mesh_sim", "reduced_model", "pipeline")
 #: layers of pipeline, bottom first: a module may import its own layer or lower ones
 PIPELINE_LAYERS = (
-    ("pipeline", "pipeline.exports", "pipeline.units", "pipeline.budget", "pipeline.cache",
-     "pipeline.outputs", "pipeline.results", "pipeline.progress", "pipeline.resources"),
+    ("pipeline", "pipeline._version", "pipeline.exports", "pipeline.units", "pipeline.budget", "pipeline.cache",
+     "pipeline.outputs", "pipeline.quantities", "pipeline.results", "pipeline.concurrency", "pipeline.progress", "pipeline.resources"),
     ("pipeline.sweeps", "pipeline.calibration"),
     ("pipeline.experiments",),
     ("pipeline.scenes",),

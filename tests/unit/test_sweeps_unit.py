@@ -133,7 +133,7 @@ def test_lock_window_empty_bracket_is_refused(capsys):
 def test_transitions_json(capsys):
     code, out, _ = _run(capsys, ["transitions", "--model", "deformable", "--potential", "F0",
                                  "--eta-in", "0.5", "--tol", "1e-5", "--bracket-tb", "0.01",
-                                 "0.02", "--bracket-tt", "0.017", "0.05", "--no-finite-run",
+                                 "0.02", "--bracket-tt", "0.017", "0.05",
                                  "--json"])
     assert code == 0
     d = json.loads(out)
