@@ -311,25 +311,60 @@ def _classify_points(models, code, y0, accuracy: Accuracy, extensions: int):
     state, up to ``extensions`` times, all points that need the same settings in parallel.
     Returns (SweepResult of the chunk, list of final Runs)."""
     runs = _run_points(models, code, y0, accuracy)
-    results = [classify_run(r) for r in runs]
-    current = [accuracy] * len(models)
-    for _ in range(int(extensions)):
-        groups: dict = {}
-        for i, c in enumerate(results):
-            nxt = next_run(c, current[i])
-            if nxt is not None:
-                current[i] = nxt
+    pending = _Pending(models, code, extensions)
+    for i, r in enumerate(runs):
+        pending.add(i, r, accuracy)
+    final = pending.take_finished()
+    for _ in pending.rounds():
+        final.update(pending.take_finished())
+    final.update(pending.take_finished())
+    order = range(len(models))
+    return _classify_runs([final[i][0] for i in order], [final[i][1] for i in order]), \
+        [final[i][0] for i in order]
+
+
+class _Pending:
+    """Points whose run is not done yet (:func:`observables.next_run`), across a whole
+    sweep: each round of continuations runs all of them that need the same settings in
+    one parallel kernel call, instead of a few per chunk."""
+
+    def __init__(self, models, code, extensions: int):
+        self.models, self.code, self.extensions = models, code, int(extensions)
+        self.waiting = {}        # index → (run, classification, next accuracy)
+        self.finished = {}       # index → (run, final classification), since the last look
+
+    def add(self, i: int, run_, acc: Accuracy, rounds_left=None) -> None:
+        c = classify_run(run_)
+        left = self.extensions if rounds_left is None else rounds_left
+        nxt = next_run(c, acc) if left > 0 else None
+        if nxt is None:
+            self.finished[i] = (run_, settled_or_undetermined(c))
+        else:
+            self.waiting[i] = (run_, c, nxt)
+
+    def take_finished(self) -> dict:
+        out, self.finished = self.finished, {}
+        return out
+
+    def rounds(self):
+        """Run the continuation rounds; after each, ``finished`` holds the points it settled
+        (the caller takes them). Yields the round number."""
+        for k in range(self.extensions):
+            if not self.waiting:
+                return
+            groups: dict = {}
+            for i, (_, _, nxt) in self.waiting.items():
                 groups.setdefault(nxt, []).append(i)
-        if not groups:
-            break
-        for acc, todo in groups.items():
-            again = _run_points([models[i] for i in todo], code,
-                                np.stack([runs[i].y_final for i in todo]), acc)
-            for i, r in zip(todo, again):
-                runs[i] = r
-                results[i] = classify_run(r)
-    results = [settled_or_undetermined(c) for c in results]
-    return _classify_runs(runs, results), runs
+            waiting, self.waiting = self.waiting, {}
+            for acc, todo in groups.items():
+                again = _run_points([self.models[i] for i in todo], self.code,
+                                    np.stack([waiting[i][0].y_final for i in todo]), acc)
+                for i, r in zip(todo, again):
+                    self.add(i, r, acc, rounds_left=self.extensions - k - 1)
+            yield k
+        for i, (r, c, _) in self.waiting.items():     # out of extensions: as they are
+            self.finished[i] = (r, settled_or_undetermined(c))
+        self.waiting = {}
 
 
 def default_chunk_size(accuracy: Accuracy, workers: int) -> int:
@@ -356,11 +391,34 @@ def iter_sweep(models: Sequence, accuracy: Accuracy = Accuracy(), initial=None, 
         size = int(chunk_size) if chunk_size else default_chunk_size(accuracy, w.workers)
         if size < 1:
             raise ValueError(f"chunk_size must be >= 1; got {chunk_size}")
+        # first runs chunk by chunk; the continuations of every chunk's unfinished points
+        # pooled over the whole sweep (one parallel call per round and setting)
+        pending = _Pending(models, code, extensions)
+        done = 0
         for start in range(0, len(models), size):
             stop = min(start + size, len(models))
-            part, _ = _classify_points(models[start:stop], code, y0[start:stop], accuracy,
-                                       extensions)
-            yield SweepChunk(np.arange(start, stop), part, stop, len(models))
+            for i, r in zip(range(start, stop), _run_points(models[start:stop], code, y0[start:stop], accuracy)):
+                pending.add(i, r, accuracy)
+            finished = pending.take_finished()
+            done += len(finished)
+            if finished:
+                yield _chunk_of(finished, done, len(models))
+        for _ in pending.rounds():
+            finished = pending.take_finished()
+            done += len(finished)
+            if finished:
+                yield _chunk_of(finished, done, len(models))
+        finished = pending.take_finished()
+        done += len(finished)
+        if finished:
+            yield _chunk_of(finished, done, len(models))
+
+
+def _chunk_of(finished: dict, done: int, total: int) -> SweepChunk:
+    """The points ``finished`` ({index: (run, classification)}) as one SweepChunk."""
+    idx = np.array(sorted(finished), dtype=np.int64)
+    part = _classify_runs([finished[i][0] for i in idx], [finished[i][1] for i in idx])
+    return SweepChunk(idx, part, done, total)
 
 
 def initial_states(models, initial) -> np.ndarray:
