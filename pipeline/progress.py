@@ -6,7 +6,6 @@ from __future__ import annotations
 import os
 import sys
 
-from tqdm import tqdm
 
 #: set (to anything but "" or "0") to silence every progress bar; ``rbcshear --quiet`` sets it
 QUIET_ENV = "RBCSHEAR_QUIET"
@@ -17,10 +16,43 @@ def progress_enabled() -> bool:
     return sys.stderr.isatty() and os.environ.get(QUIET_ENV, "") in ("", "0")
 
 
+class _HiddenBar:
+    """What a progress bar that is not shown does: count, and nothing else (without
+    importing tqdm, 0.03–0.1 s of a short command's start-up)."""
+
+    def __init__(self, total: int, desc: str):
+        self.total, self.desc, self.n = total, desc, 0
+
+    def update(self, n: int = 1) -> None:
+        self.n += n
+
+    def refresh(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+    def set_postfix(self, *args, **kwargs) -> None:
+        pass
+
+    def set_postfix_str(self, *args, **kwargs) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+
 def progress_bar(total: int, desc: str, enabled: bool = True):
-    """tqdm on stderr, shown only when :func:`progress_enabled` (and ``enabled``)."""
-    return tqdm(total=total, desc=desc, file=sys.stderr, leave=False,
-                disable=not (enabled and progress_enabled()))
+    """tqdm on stderr, shown only when :func:`progress_enabled` (and ``enabled``); else a
+    bar that only counts."""
+    if not (enabled and progress_enabled()):
+        return _HiddenBar(total, desc)
+    from tqdm import tqdm  # lazy: only a shown bar needs it
+
+    return tqdm(total=total, desc=desc, file=sys.stderr, leave=False)
 
 
 __all__ = ["progress_bar", "progress_enabled", "QUIET_ENV"]

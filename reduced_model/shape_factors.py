@@ -47,7 +47,7 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import elliprd, elliprg
+from .elliptic import carlson_rd as elliprd, carlson_rg as elliprg
 
 __all__ = [
     "ShapeFactors",

@@ -106,7 +106,7 @@ COLUMN_UNITS = {
 CALIBRATION_CODE = tuple(f"mesh_sim/{m}.py" for m in ("constraints", "energy", "mesh", "minimize",
                                                       "presets", "quarter_turn", "rest_state", "stretch")) + \
     tuple(f"pipeline/calibration/{m}.py" for m in ("options", "analysis", "polynomial", "fits", "protocol")) + \
-    ("reduced_model/shape_factors.py",)
+    ("reduced_model/shape_factors.py", "reduced_model/elliptic.py")
 
 
 def calibration_code_files() -> list:
