@@ -89,6 +89,12 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "already_done": ("1", "points already computed"), "computed": ("1", "points computed"),
     "points": ("1", "number of points"), "f_grid_points": ("1", None),
     "F2_points_with_extrapolated_F1": ("1", None),
+    "barrier": ("1", "factor on the energy barrier"), "eta_mb_ratio": ("1", "eta_mb*/eta_in*"),
+    "v_star": ("1", "reduced volume V*"), "samples": ("1", "number of cells sampled"),
+    "max_abs_error_checked": ("1", "largest error of the surrogate at the checked cells (reduced shear rate)"),
+    "counts": ("1", "cells per histogram bin"), "bin_edges": ("", "histogram bin edges (unit of the quantity)"),
+    "group_conditions": ("mPa s; s-1", "per measured group: outer viscosity eta0 (mPa s) and shear rate "
+                                       "gamma_dot (s-1), one row each"),
     "reasons": ("1", None), "overridden": ("1", None), "snaps": ("1", None),
     # calibration: fitted functions of alpha13 (spec 2.4)
     "F1": ("mu R0^2", "free energy at phi = 0"), "F2": ("mu R0^2", "free-energy increase at phi = pi/2"),
@@ -146,27 +152,23 @@ FUNCTION_UNIT_KEYS = frozenset({"coefficients_lowest_power_first", "stderr", "rm
                                 "fixed_there", "check"})
 
 #: statistics named without their quantity (``holding_forces_pN/max``): the group's unit
-GENERIC_KEYS = frozenset({"max", "min", "median", "mean", "total", "q16", "q84", "q25", "q75"})
+GENERIC_KEYS = frozenset({"max", "min", "median", "mean", "total", "q16", "q84", "q25", "q75", "bin_edges"})
 
 #: key prefixes → unit (counts, point coordinates, polynomial terms)
-PREFIXES = (("n_", "1"), ("patches", "1"), ("point_", None), ("reduced_shear_rate_", "1"), ("shear_rate_", "1"),
-            ("a^", "1"), ("t_delta", _STRAIN))
+PREFIXES = (("n_", "1"), ("point_", None), ("reduced_shear_rate_", "1"), ("shear_rate_", "1"),
+            ("t_delta", _STRAIN))
+
+#: groups whose numbers are all dimensionless (counts, relative spreads, reduced bounds)
+DIMENSIONLESS_GROUPS = frozenset({"patches", "spread", "nodes", "regimes", "direct_cells", "error_ratio",
+                                  "relative_error_checked", "surrogate_relative_error_checked", "surrogate",
+                                  "resume", "n_fitted", "n_metastable", "n_states", "counts"})
 
 
-def describe(key: str, parent: str | None = None) -> tuple[str, str | None]:
-    """(unit, long name) of a result key: ``("", None)`` when the vocabulary does not know it.
-    ``point_X`` is described as ``X``; an unknown key in a group whose own name has a unit
-    (``timings_s/analysis``, ``n_states/phi0``) takes that unit."""
+def describe(key: str) -> tuple[str, str | None]:
+    """(unit, long name) of a result key on its own: ``("", None)`` when the vocabulary
+    does not know it; ``point_X`` is described as ``X``. (In a results file a key also
+    takes the unit of the group it is in where that says more: :mod:`pipeline.results`.)"""
     key = str(key)
-    unit, long_name = _describe(key)
-    if (not unit or key in GENERIC_KEYS) and parent and _describe(parent)[0]:
-        unit = _describe(parent)[0]
-    elif key in GENERIC_KEYS:
-        unit = "1"
-    return unit, long_name
-
-
-def _describe(key: str) -> tuple[str, str | None]:
     if key in QUANTITIES:
         return QUANTITIES[key]
     for suffix, unit, _ in UNIT_SUFFIXES:
@@ -175,7 +177,7 @@ def _describe(key: str) -> tuple[str, str | None]:
     for prefix, unit in PREFIXES:
         if key.startswith(prefix):
             if unit is None:
-                return _describe(key[len(prefix):])
+                return describe(key[len(prefix):])
             return unit, None
     return "", None
 
@@ -191,4 +193,4 @@ def display_unit(key: str) -> str:
     return ""
 
 
-__all__ = ["UNIT_SUFFIXES", "QUANTITIES", "FUNCTION_UNIT_KEYS", "GENERIC_KEYS", "PREFIXES", "describe", "display_unit"]
+__all__ = ["UNIT_SUFFIXES", "QUANTITIES", "FUNCTION_UNIT_KEYS", "GENERIC_KEYS", "DIMENSIONLESS_GROUPS", "PREFIXES", "describe", "display_unit"]

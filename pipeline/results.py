@@ -28,7 +28,7 @@ from dataclasses import asdict, is_dataclass
 
 import numpy as np
 
-from pipeline.quantities import FUNCTION_UNIT_KEYS, describe
+from pipeline.quantities import DIMENSIONLESS_GROUPS, FUNCTION_UNIT_KEYS, GENERIC_KEYS, describe
 from reduced_model.coefficients import CoefficientSet, Polynomial
 
 #: the results-file schema this package writes, and the version of its layout
@@ -96,7 +96,34 @@ def _flat_array(value: list):
     return None
 
 
-def _put_dataset(group, key, data, unit_key, function_unit, kind=None, parent=None):
+def _unit_of(key: str, context) -> tuple[str, str | None]:
+    """(unit, long name) of the number ``key`` inside groups whose unit context is
+    ``context`` = (unit or None, forced): a dimensionless group forces "1"; a statistic
+    (``max``), a fitted function's coefficients and a key the vocabulary does not know take
+    the unit of the group they are in (``holding_forces_pN/max``, ``tau_tb_Pa/histogram/
+    bin_edges``, ``fits/F1/stderr``)."""
+    unit, long_name = describe(key)
+    inherited, forced = context
+    if forced:
+        return "1", long_name
+    if inherited and (not unit or key in GENERIC_KEYS or key in FUNCTION_UNIT_KEYS):
+        return inherited, long_name
+    if not unit and key in GENERIC_KEYS:
+        return "1", long_name
+    return unit, long_name
+
+
+def _context_for(key: str, tree, context):
+    """The unit context inside the group ``key`` (see :func:`_unit_of`)."""
+    if context[1] or key in DIMENSIONLESS_GROUPS:
+        return ("1", True)
+    if isinstance(tree, dict) and isinstance(tree.get("units"), str):
+        return (tree["units"].replace("*", " "), False)   # a fitted function names its unit ('mu*R0^2')
+    unit = describe(key)[0]
+    return (unit, False) if unit else context
+
+
+def _put_dataset(group, key, data, unit_key, context, kind=None):
     import h5py  # lazy: h5py loads only when a file is written
 
     if data.dtype.kind in "OUS":
@@ -105,9 +132,7 @@ def _put_dataset(group, key, data, unit_key, function_unit, kind=None, parent=No
     else:
         ds = group.create_dataset(key, data=data)
         if data.dtype.kind != "b":
-            unit, long_name = describe(unit_key, parent)
-            if function_unit and unit_key in FUNCTION_UNIT_KEYS:
-                unit = function_unit
+            unit, long_name = _unit_of(unit_key, context)
             ds.attrs["units"] = unit
             if long_name:
                 ds.attrs["long_name"] = long_name
@@ -115,44 +140,46 @@ def _put_dataset(group, key, data, unit_key, function_unit, kind=None, parent=No
         ds.attrs["rbcshear_kind"] = kind
 
 
-def _put(group, key, value, unit_key, function_unit, parent=None):
+def _put(group, key, value, unit_key, context):
     """Write one value of the tree under ``key`` (see the module docstring for the layout)."""
     import h5py  # lazy: h5py loads only when a file is written
 
     if isinstance(value, dict):
-        _put_group(group.create_group(key, track_order=True), value, function_unit, key)
+        _put_group(group.create_group(key, track_order=True), value, _context_for(key, value, context))
     elif isinstance(value, np.ndarray):
-        _put_dataset(group, key, value, unit_key, function_unit, parent=parent)
+        _put_dataset(group, key, value, unit_key, context)
     elif isinstance(value, (list, tuple)):
         value = list(value)
         flat = _flat_array(value)
         if flat is not None:
-            _put_dataset(group, key, flat, unit_key, function_unit, kind="list", parent=parent)
+            _put_dataset(group, key, flat, unit_key, context, kind="list")
         else:
             sub = group.create_group(key, track_order=True)
             sub.attrs["rbcshear_kind"] = "list"
-            for i, v in enumerate(value):
-                _put(sub, str(i), v, unit_key, function_unit, parent)
+            inner = _context_for(unit_key, None, context)
+            for i, v in enumerate(value):     # the members are the list's quantity
+                if isinstance(v, dict):
+                    _put_group(sub.create_group(str(i), track_order=True), v, _context_for(unit_key, v, context))
+                else:
+                    _put(sub, str(i), v, unit_key, inner if isinstance(v, (list, tuple)) else context)
     elif isinstance(value, (bool, np.bool_)):
         group.attrs[key] = np.bool_(value)
     elif _is_number(value):
-        _put_dataset(group, key, np.asarray(value), unit_key, function_unit, parent=parent)
+        _put_dataset(group, key, np.asarray(value), unit_key, context)
     elif value is None:
         group.attrs[key] = h5py.Empty("f8")
     else:
         group.attrs[key] = str(value)
 
 
-def _put_group(group, tree: dict, function_unit=None, name=None) -> None:
-    if isinstance(tree.get("units"), str):
-        function_unit = tree["units"]
+def _put_group(group, tree: dict, context=(None, False)) -> None:
     for key, value in tree.items():
         key = str(key)
         if "/" in key or key in (".", ""):
             raise ValueError(f"result key {key!r} cannot be an HDF5 name")
         if key in _RESERVED:
             raise ValueError(f"result key {key!r} is reserved by the results-file layout")
-        _put(group, key, value, key, function_unit, name)
+        _put(group, key, value, key, context)
 
 
 def write_tree(path, tree: dict) -> None:

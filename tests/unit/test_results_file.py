@@ -61,7 +61,7 @@ def test_numbers_are_numbers_with_units(tmp_path):
         assert tb.shape == () and tb.dtype.kind == "f" and tb.attrs["units"] == "1"
         assert "reduced shear rate" in tb.attrs["long_name"]
         assert fh["force_pN"].attrs["units"] == "pN" and fh["theta_mean_deg"].attrs["units"] == "degree"
-        assert fh["fit/coefficients_lowest_power_first"].attrs["units"] == "mu*R0^2"
+        assert fh["fit/coefficients_lowest_power_first"].attrs["units"] == "mu R0^2"   # the fit's unit
         assert fh["rows"].attrs["rbcshear_kind"] == "list" and fh["rows/1"].attrs["regime"] == "TT"
     r = load(path)
     assert r["shear_rate_tb"] == 0.0061 and isinstance(r["n_points"], int) and r["missing"] is None
