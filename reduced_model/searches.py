@@ -28,7 +28,7 @@ too slowly (the tumbling side) G > 0. An edge is therefore a zero, in the contro
 parameter, of max_φ G (entering from the tank-treading side) or of min_φ G (entering
 from the tumbling side). The extremum over φ is taken on a uniform grid over one period
 and refined by Brent's method around the best grid point; the parameter edge is found by
-``scipy.optimize.brentq`` to the caller's absolute tolerance.
+Brent's method (``reduced_model.scalar_solvers``, SciPy's brentq step for step) to the caller's absolute tolerance.
 
 Where the flow never reaches the target section (pure TT for the θ-section map; TB for
 the φ-section map) the run is stopped as soon as the other angle has turned by one π
@@ -45,10 +45,10 @@ from dataclasses import asdict, dataclass, replace
 
 import numba
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
 
 from reduced_model import integrators as _int
 from reduced_model.models import DeformableModel, FixedShapeModel, require_finite
+from reduced_model.scalar_solvers import bounded_minimum, brent_root
 from reduced_model.rhs import MODEL_DEFORMABLE, PD_ALPHA_MAX, model_tag, rhs_into
 from reduced_model.simulate import Accuracy, choose_method
 
@@ -395,8 +395,7 @@ class CycleFunction:
             v, _, _ = self.value(x)
             return -sign * v if math.isfinite(v) else math.inf
 
-        opt = minimize_scalar(objective, bounds=(x0 - h, x0 + h), method="bounded",
-                              options={"xatol": float(self.settings.start_tol)})
+        opt = bounded_minimum(objective, x0 - h, x0 + h, xatol=float(self.settings.start_tol))
         return float(opt.x), -sign * float(opt.fun)
 
     def extremum(self, kind: str) -> Extremum:
@@ -456,7 +455,7 @@ class CycleFunction:
                 continue
             if x1 <= x0:
                 x1 += math.pi
-            root = brentq(lambda x: self.value(x)[0], x0, x1, xtol=1e-10)
+            root = brent_root(lambda x: self.value(x)[0], x0, x1, xtol=1e-10)
             found.append(Cycle(root % math.pi, stable=bool(v1 < v0)))
         found.sort(key=lambda c: c.start)
         return found
@@ -538,8 +537,8 @@ class _Indicator:
 
 def _edge(indicator: _Indicator, kind: str, lo: float, hi: float, tol: float) -> float:
     """Zero of the extremum ``kind`` of G in the control parameter on [lo, hi]."""
-    return brentq(lambda x: indicator.extremum(x, kind).value, lo, hi, xtol=tol,
-                  rtol=4 * np.finfo(float).eps, maxiter=200)
+    return brent_root(lambda x: indicator.extremum(x, kind).value, lo, hi, xtol=tol,
+                      rtol=4 * np.finfo(float).eps, maxiter=200)
 
 
 # --- locking windows ------------------------------------------------------------------
