@@ -432,3 +432,8 @@ class ConstraintSet:
                            residual_um=float(np.linalg.norm(r)))
             out.append(rec)
         return out
+
+
+__all__ = ["restraints_energy_gradient", "centroid", "PatchForce", "PullingForce",
+           "SeparationRestraint", "CentroidOnAxis", "CentroidAtPoint", "CentroidOnPlane",
+           "MidpointOnPlane", "ConstraintSet"]

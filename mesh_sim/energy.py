@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
+#: the five energy terms, in the order of EnergyModel's per-term breakdown (spec 2.1)
 TERM_NAMES = ("bond", "bending", "local_area", "global_area", "volume")
 FREE_ENERGY_TERMS = ("bond", "bending", "local_area")
 PN_UM_TO_J = 1e-18
@@ -740,3 +741,9 @@ class EnergyModel:
         g = np.zeros_like(x)
         bending_energy_gradient(x, self.faces, 1.0, g, self._curv, self._area, self._adj, self.obtuse_band)
         return np.linalg.norm(self._curv, axis=1) / (4.0 * self._area)
+
+
+__all__ = ["TERM_NAMES", "bond_energy_gradient", "bending_energy_gradient", "triangle_areas",
+           "enclosed_volume", "local_area_energy_gradient", "global_area_energy_gradient",
+           "volume_energy_gradient", "total_energy_gradient",
+           "bond_stiffness_from_shear_modulus", "edges_of", "EnergyModel"]

@@ -505,3 +505,11 @@ def write_mesh(path, vertices, faces, point_data=None, cell_data=None, file_form
         if os.path.exists(tmp):
             os.remove(tmp)
     return path
+
+
+__all__ = ["EVANS_FUNG", "TARGET_AREA_UM2", "TriangleMesh", "surface_area",
+           "triangle_angles_deg", "face_normals", "edge_face_adjacency",
+           "dihedral_fold_count", "check_closed_manifold", "orient_outward",
+           "fibonacci_sphere", "hull_triangulation", "sphere_mesh", "evans_fung_map",
+           "default_smoothing_steps", "biconcave_mesh", "scaled_to_area", "extents",
+           "quality_report", "read_mesh", "write_mesh"]

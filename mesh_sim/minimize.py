@@ -231,3 +231,7 @@ def minimize(model, x0, constraints=None, force_tol_pN=DEFAULT_FORCE_TOL_PN, max
         n_evaluations=objective.n_evaluations, n_iterations=n_iter, n_restarts=restarts,
         min_angle_deg=amin, n_folded_edges=n_fold, largest_dihedral_deg=largest, n_sharp_edges=n_sharp,
         optimizer_message=message, wall_time_s=time.perf_counter() - t_start, folded=folded)
+
+
+__all__ = ["single_threaded_blas", "DEFAULT_FOLD_ANGLE_DEG", "DEFAULT_SHARP_ANGLE_DEG",
+           "MinimizationResult", "Objective", "mesh_checks", "minimize"]

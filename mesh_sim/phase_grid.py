@@ -839,3 +839,11 @@ def free_energy_on_phase_grid(rest, phis, alpha13=None, ratio="min", unit_pNum=N
                 points={"zero_force": zero, **at}, rest_free_energy_pNum=_rest_free_energy(rest),
                 unit_pNum=unit, ratio_mode=ratio if isinstance(ratio, str) else "fixed",
                 wall_time_s=time.perf_counter() - t0)
+
+
+__all__ = ["CARDINAL_PATCHES", "OPPOSITE_PAIRS", "PHASE_TOLERANCE", "SNAP_ENERGY_TOL_MURO2",
+           "HELD_FRACTIONS", "RATIO_CHOICES", "ORIENTATION_STIFFNESS", "PHASE_STIFFNESS",
+           "ALPHA13_TOL", "ORIENTATION_HOLD", "hold_direction", "surface_point",
+           "material_patch", "pulled_patches", "section_tilt", "body_frame_phase",
+           "HeldConstraintSet", "PhaseHold", "phase_hold", "PhasePoint", "RATIO_SCAN",
+           "RATIO_REFINE", "relax_at_phase", "free_energy_on_phase_grid"]

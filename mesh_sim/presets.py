@@ -109,3 +109,7 @@ def describe_points(name) -> str:
     if n0 == len(DEFAULT_POINTS["phi0_forces_pN"]) and scale == 1:
         return "default"
     return f"{n0} φ=0 forces, π/2 steps ×{scale:g}"
+
+
+__all__ = ["DEFAULT_POINTS", "FINE_POINTS", "STATED_ERRORS", "MEASURED_ERRORS", "COST",
+           "preset", "describe_points"]

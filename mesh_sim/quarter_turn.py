@@ -891,3 +891,14 @@ def mirror_softening(setup: PhaseSetup, zero: PhaseState, stiffnesses=SOFTENING_
         x = st.x
     return dict(steps=steps, softest_on_branch_pN_per_um=softest, leaves_branch_at_pN_per_um=leaves,
                 cup_threshold=CUP_THRESHOLD, energy_tol_pNum=float(energy_tol_pNum))
+
+
+__all__ = ["TRACER_STIFFNESS", "THIN_AXIS_TOLERANCE_DEG", "ROUND_ANISOTROPY",
+           "EXTREME_FRACTION", "EXTREME_GAP_UM", "PHASE_TOLERANCE", "PHI90_BRANCHES",
+           "CUP_THRESHOLD", "RestProfile", "fit_rest_profile", "ellipse_scaled_angle",
+           "QuarterTurnStart", "quarter_turn_start", "linear_ks_start", "TracerPatches",
+           "tracer_patches", "tracer_constraints", "MIRROR_HOLD", "up_down_asymmetry",
+           "is_cup", "thin_axis", "section_shape", "thin_axis_class", "material_phase",
+           "equilibrium_checks", "PhaseState", "PhaseSetup", "phi0_setup", "check_branch",
+           "quarter_turn_setup", "HELD_FRACTIONS", "quarter_turn_zero_force",
+           "SOFTENING_STIFFNESSES", "mirror_softening"]

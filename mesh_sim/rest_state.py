@@ -136,3 +136,7 @@ def rest_state_from_mesh(mesh, area_target=None, volume_target=None, relax=False
 def rest_extents(rest):
     """(L1, L2, L3) of the rest state (μm)."""
     return extents(rest.vertices)
+
+
+__all__ = ["RestState", "relax_rest_shape", "build_rest_state", "rest_state_from_mesh",
+           "rest_extents"]

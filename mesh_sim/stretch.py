@@ -327,3 +327,9 @@ def _protocol_constraints(patches, hold_on_axis, axis_stiffness, transverse=None
     if transverse is not None:
         cs.add(CentroidOnPlane(transverse[0], E2, np.zeros(3), axis_stiffness, name="x3_rim_in_plane"))
     return cs
+
+
+__all__ = ["DEFAULT_SEPARATION_STIFFNESS", "DEFAULT_AXIS_STIFFNESS", "MAX_PATCH_SHARE",
+           "MIN_SEPARATION_FRACTION", "end_patches", "shape_measures", "measure_state",
+           "StretchState", "StretchCurve", "stretch_force_control",
+           "stretch_displacement_control", "transverse_patches"]

@@ -187,3 +187,7 @@ def _figure_metadata(meta, ext):
     if extra:
         out["Subject"] = "; ".join(f"{k}={v}" for k, v in extra.items())
     return out
+
+
+__all__ = ["DATA_DIR", "read_mills_csv", "mills_datasets", "validation_forces", "model_at",
+           "compare_with_mills", "run_mills_validation", "plot_mills_comparison"]

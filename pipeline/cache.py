@@ -71,6 +71,7 @@ def sha256_bytes(data: bytes) -> str:
 
 
 def sha256_file(path) -> str:
+    """Hex SHA-256 of the file at ``path``, read in 1 MiB blocks."""
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         for block in iter(lambda: fh.read(1 << 20), b""):
@@ -281,12 +282,16 @@ def describe_holder(holder: dict) -> str:
 
 # --- the cache ------------------------------------------------------------------------
 def default_root() -> Path:
+    """The cache directory: ``$RBCSHEAR_CACHE`` if set, else ``.rbcshear-cache/`` in the
+    working directory."""
     env = os.environ.get(ENV_VAR)
     return Path(env) if env else Path.cwd() / DEFAULT_DIR
 
 
 @dataclass
 class Entry:
+    """A stored cache entry: its ``key``, its directory ``path`` and ``meta`` (the parsed
+    meta.json: stage, scene, parameters, inputs, version, creation time, files)."""
     key: str
     path: Path
     meta: dict
@@ -454,6 +459,7 @@ class Cache:
 
 
 def human_size(n: int) -> str:
+    """``n`` bytes as text (``512 B``, ``1.5 kB``, …, up to GB)."""
     for unit in ("B", "kB", "MB", "GB"):
         if n < 1024 or unit == "GB":
             return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"

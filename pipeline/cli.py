@@ -38,6 +38,8 @@ class OneLineArgumentParser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``rbcshear`` argument parser with every subcommand registered (the command modules
+    are imported, their heavy modules are not)."""
     parser = OneLineArgumentParser(
         prog="rbcshear",
         description="Red blood cells in shear flow: reduced model, membrane mesh, calibration.")
@@ -59,6 +61,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """The ``rbcshear`` command: parse ``argv`` (default ``sys.argv[1:]``), run the subcommand,
+    print its table or ``--json`` object; returns the exit status (0 done; 1 a run that could
+    not answer or not finish; 2 bad input, one line on stderr; 130 interrupted)."""
     import os
     import warnings
 

@@ -18,10 +18,14 @@ def bundled_dir(name: str) -> Path:
 
 
 def bundled_scenes_dir() -> Path:
+    """The directory of the bundled scene files (``scenes/`` of the checkout, or the copy
+    inside an installed wheel)."""
     return bundled_dir("scenes")
 
 
 def shipped_data_dir() -> Path:
+    """The directory of the shipped data (``data/``: the Mills 2004 curves, the measured data,
+    the shipped calibration)."""
     return bundled_dir("data")
 
 

@@ -37,6 +37,8 @@ def to_tree(value):
 
 
 def coefficient_set_tree(cs) -> dict:
+    """A :class:`reduced_model.coefficients.CoefficientSet` as a result tree: {name,
+    alpha13_max, alpha13_range, functions: {F1, F2, alpha12, f2, f3: {powers, values}}}."""
     return {"name": cs.name, "alpha13_max": float(cs.alpha13_max),
             "alpha13_range": list(cs.alpha13_range) if cs.alpha13_range else None,
             "functions": {n: {"powers": [int(k) for k in f.powers],
@@ -45,6 +47,8 @@ def coefficient_set_tree(cs) -> dict:
 
 
 def coefficient_set_from_tree(tree: dict):
+    """The :class:`reduced_model.coefficients.CoefficientSet` of a tree written by
+    :func:`coefficient_set_tree`."""
     f = tree["functions"]
     rng = tree.get("alpha13_range")
     return CoefficientSet(tree["name"], *(Polynomial(tuple(f[n]["powers"]), tuple(f[n]["values"]))

@@ -88,6 +88,7 @@ def describe_shear_rate(shear_rate_per_s_value: float, outer_viscosity: float) -
 
 def describe_inner_viscosity(outer_viscosity: float,
                              inner_viscosity: float = INNER_VISCOSITY_MPAS) -> str:
+    """One line stating η_in* = η_in/η0 with the numbers (both in mPa·s), for reports."""
     return (f"η_in* = η_in/η0 = {inner_viscosity:g}/{outer_viscosity:g} = "
             f"{inner_viscosity / outer_viscosity:.6g} (η_in and η0 in mPa·s)")
 

@@ -122,3 +122,7 @@ def poly_curvature(dense_row, a):
     for k in range(n - 1, 1, -1):
         out = out * a + k * (k - 1) * dense_row[k]
     return out
+
+
+__all__ = ["FUNCTION_NAMES", "MAX_DEGREE", "Polynomial", "CoefficientSet", "FIXED_FITS",
+           "poly_value_and_slope", "poly_curvature"]

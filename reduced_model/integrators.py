@@ -813,3 +813,7 @@ def integrate_fixed_steps(method, model, p, y0, h, n_steps, out):
             y[j] = out[j]
 
 
+__all__ = ["EV_THETA_SECTION", "EV_PHI_SECTION", "substep", "advance", "first_theta_level",
+           "first_phi_level", "SETTLE_MAX_PERIOD", "SETTLE_REPEATS", "SETTLE_MIN_SECTIONS",
+           "SETTLE_RING", "settled", "integrate_observed", "integrate_samples",
+           "integrate_fixed_steps"]

@@ -211,3 +211,7 @@ class DeformableModel:
     def stiffness(self, alpha13: float = 0.0) -> float:
         """Relaxation rate of α13 (1/t̃ units) at α13: the stiff eigenvalue magnitude."""
         return float(_rhs.alpha_relaxation_rate(self.params(), float(alpha13)))
+
+
+__all__ = ["V_STAR", "ETA_MB_OVER_ETA_IN", "require_finite", "validate_axes", "KSModel",
+           "MAX_U_E", "FixedShapeModel", "DeformableModel"]

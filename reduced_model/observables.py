@@ -16,6 +16,7 @@ import numpy as np
 from reduced_model import integrators as _int
 from reduced_model.simulate import Accuracy, Run, frequency_units, reduce_angles, run
 
+#: the regimes a run is classified into (spec 1.4); else it is UNDETERMINED
 REGIMES = ("TT", "TB", "locked", "intermittent")
 #: the regime of a run that cannot be trusted (failed, measured nothing, did not settle);
 #: ``Classification.undetermined_reason`` says why
@@ -380,3 +381,10 @@ def settled_or_undetermined(c: Classification) -> Classification:
                                f"beyond 1 % between the halves of the measurement after the longest transient; "
                                f"raise t_transient")
     return c
+
+
+__all__ = ["REGIMES", "UNDETERMINED", "SETTLE_ABSOLUTE", "MAX_LOCK_PERIOD", "LOCK_TOLERANCE",
+           "Frequency", "crossing_frequency", "return_map", "detect_locking",
+           "Classification", "wrap_half_turn", "swinging_statistics", "envelope_change",
+           "undetermined", "classify_run", "near_rational", "next_run", "classify",
+           "settled_or_undetermined"]

@@ -20,6 +20,7 @@ import numpy as np
 POTENTIAL_F0 = 0
 POTENTIAL_F4 = 1
 POTENTIAL_FA = 2
+#: barrier names (spec 1.2) and the integer codes the compiled kernels take
 POTENTIAL_CODES = {"F0": POTENTIAL_F0, "F4": POTENTIAL_F4, "Fa": POTENTIAL_FA}
 
 
@@ -83,3 +84,6 @@ def barrier(name: str, phi, r=1.0):
     _barrier_array(kind, flat_phi, flat_r, s, d_phi, d_r)
     shape = phi_b.shape
     return s.reshape(shape), d_phi.reshape(shape), d_r.reshape(shape)
+
+
+__all__ = ["POTENTIAL_CODES", "potential_code", "barrier_profile", "barrier_slope", "barrier"]

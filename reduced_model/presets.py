@@ -54,8 +54,10 @@ import copy
 from reduced_model.searches import MapSettings
 from reduced_model.simulate import Accuracy
 
+#: the accuracy presets, cheapest first
 PRESET_NAMES = ("fast", "standard", "precise")
 
+#: each preset: Accuracy and MapSettings keywords, search tolerances (γ̇*, U_e), settle_tol (rad)
 PRESETS = {
     "fast": {"accuracy": {"rtol": 1e-6, "atol": 1e-8, "t_transient": 300.0,
                           "t_measure": 2000.0, "stop_sections": 20, "frequency_rtol": 1e-2},
@@ -135,3 +137,7 @@ def map_settings_preset(name: str) -> MapSettings:
 
 #: all presets in the scenes structure (drop-in for pipeline.scenes.ACCURACY_PRESETS)
 ACCURACY_PRESETS = {name: preset(name) for name in PRESET_NAMES}
+
+
+__all__ = ["PRESET_NAMES", "PRESETS", "STATED_ERRORS", "MEASURED_ERRORS", "COST", "preset", "accuracy_preset",
+           "sweep_accuracy_preset", "map_settings_preset", "ACCURACY_PRESETS"]

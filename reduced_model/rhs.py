@@ -96,6 +96,9 @@ def poly_row(p, row, a):
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def coef_row(p, row):
+    """Row ``row`` (0 F1, 1 F2, 2 α12, 3 f2, 4 f3) of the dense coefficient block in the
+    deformable parameter vector ``p``: the MAX_DEGREE + 1 polynomial coefficients, lowest
+    power first."""
     start = PD_COEF + row * N_COEF_ROW
     return p[start:start + N_COEF_ROW]
 
@@ -201,3 +204,8 @@ def rhs_numpy(model: int, y, p) -> np.ndarray:
     y = np.asarray(y, dtype=float)
     return np.array(rhs(model_tag(model), float(y[0]), float(y[1]), float(y[2]),
                         np.asarray(p, dtype=float)))
+
+
+__all__ = ["MODEL_TAGS", "model_tag", "rhs_ks", "rhs_fixed", "poly_row", "coef_row",
+           "deformable_free_energy_a12", "deformable_free_energy", "shape_equation_rates",
+           "rhs_deformable", "rhs", "rhs_into", "alpha_relaxation_rate", "rhs_numpy"]

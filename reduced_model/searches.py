@@ -1006,3 +1006,13 @@ def transitions(model, tol=1e-6, settings: MapSettings = MapSettings(),
     if missing:
         out["missing"] = missing
     return out
+
+
+__all__ = ["SECTION_THETA", "SECTION_PHI", "MAP_CROSSED", "MAP_CLIPPED", "MAP_TIMEOUT",
+           "MAP_FAILED", "CLIPPED_VALUE", "CONTRACTION_SAFETY", "section_passage_with",
+           "cycle_function_with", "cycle_function_grid_with", "cycle_function_grid",
+           "cycle_function", "MapSettings", "Extremum", "Cycle", "CycleFunction",
+           "parse_ratio", "LockWindow", "check_accuracy_for", "locking_window",
+           "check_window_edges", "window_bracket", "window_side", "Transition",
+           "cycle_exists", "TRANSITION_SEARCH_RANGE", "TransitionNotFound", "transition",
+           "finite_run_boundary", "sqrt_law_fit", "transitions"]

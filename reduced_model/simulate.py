@@ -149,6 +149,9 @@ def reduce_angles(initial):
 
 
 def initial_state(model, initial) -> np.ndarray:
+    """The state vector y0 = (θ, φ, α13) of shape (3,) from ``initial`` (θ, φ[, α13] in rad;
+    None: zeros), checked: finite values, |α13| < α13_max for the deformable cell, α13 = 0
+    for the fixed shapes (ValueError otherwise)."""
     y0 = np.zeros(3)
     if initial is not None:
         vals = list(initial)
@@ -205,3 +208,7 @@ def frequency_units(model) -> float | math.nan:
     """γ̇* of the model (to convert per-γ̇ frequencies to per-1/τ), NaN when unknown."""
     value = getattr(model, "shear_rate", None)
     return float(value) if value is not None else math.nan
+
+
+__all__ = ["STIFF_RATE_SWITCH", "Accuracy", "choose_method", "Run", "reduce_angles",
+           "initial_state", "run", "trajectory", "frequency_units"]

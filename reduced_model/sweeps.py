@@ -576,3 +576,10 @@ def deformable_map(shear_rates, eta_in_values, potential="F0", accuracy: Accurac
                                                                  potential=potential, **extra),
                       {"shear_rate": shear_rates, "eta_in": eta_in_values}, accuracy, initial,
                       **options)
+
+
+__all__ = ["REGIME_CODES", "SWINGING_KEYS", "observe_points_with", "wrap_angles",
+           "SweepResult", "SweepChunk", "default_chunk_size", "iter_sweep",
+           "initial_states", "sweep", "iter_continuation", "adaptive_fill", "grid_sweep",
+           "fixed_shape_staircase", "fixed_shape_map_viscosity", "fixed_shape_map_aspect",
+           "deformable_map"]

@@ -78,6 +78,8 @@ class Calibration:
 
 
 def mesh_sha256(vertices, faces, r0=None) -> str:
+    """Hex SHA-256 of a mesh's vertex and face arrays (and rest lengths ``r0``, if given),
+    dtypes and shapes included: identifies the mesh a potentials file was fitted on."""
     h = hashlib.sha256()
     for arr in (vertices, faces) + ((r0,) if r0 is not None else ()):
         a = np.ascontiguousarray(arr)

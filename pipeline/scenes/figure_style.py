@@ -33,6 +33,7 @@ def pyplot():
 
 
 def axis_label(tree, i=0) -> str:
+    """The axis label (matplotlib mathtext, with units) of a sweep tree's axis ``i``."""
     name = tree["axes"][i]
     units = tree["axis_units"][i]
     sym = {"U_e": r"$U_e$", "eta_eff": r"$\eta_{eff}^*$", "aspect": r"$L_2/L_1$",
@@ -42,6 +43,8 @@ def axis_label(tree, i=0) -> str:
 
 
 def is_log_spaced(tree, i=0) -> bool:
+    """True when the coordinates of a sweep tree's axis ``i`` are geometrically (not linearly)
+    spaced: the figure then uses a log axis."""
     x = np.asarray(tree["coords"][tree["axes"][i]], dtype=float)
     if x.size < 3 or np.any(x <= 0):
         return False
@@ -50,6 +53,8 @@ def is_log_spaced(tree, i=0) -> bool:
 
 
 def save_scene_figure(ctx, fig, folder: Path, what: str, written: list):
+    """Save ``fig`` as ``NAME_<what>`` in the scene's formats into ``folder``, with the scene
+    name and summary in its metadata, close it and append the file names to ``written``."""
     plt = pyplot()
     scene = ctx.scene
     label = f"{scene.name}: {scene.summary}" if scene.summary else scene.name
@@ -102,6 +107,8 @@ def theta_fraction(tree) -> np.ndarray:
 
 
 def regime_scatter(ax, x, y, labels, annotate=True):
+    """Plot points (x, y) coloured by regime label (TT, intermittent, p:q, TB, failed) on
+    ``ax``; with ``annotate`` the plateaus of at least 3 points are named."""
     names = np.array([str(lab) for lab in labels], dtype=object)
     ratios = sorted({n for n in names if ":" in n}, key=lambda r: tuple(int(v) for v in r.split(":")))
     for g in ["TT", "intermittent"] + ratios + ["TB", "failed"]:

@@ -14,6 +14,8 @@ from pipeline.scenes.report import regime_labels
 
 
 def fig_staircase_frequencies(ctx, folder, written, sweeps):
+    """Figure ``NAME_frequencies``: f_θ and f_φ per γ̇ (and in Hz when the shear rate in s⁻¹ is
+    known) along a staircase's sweep axis."""
     plt = pyplot()
     any_tree = next(iter(sweeps.values()))
     has_hz = np.isfinite(np.asarray(any_tree.get("f_phi_hz", [np.nan]), dtype=float)).any()
@@ -48,6 +50,8 @@ def fig_staircase_frequencies(ctx, folder, written, sweeps):
 
 
 def fig_rotation_number(ctx, folder, written, sweeps):
+    """Figure ``NAME_rotation_number``: f_θ/(f_θ + f_φ) along a staircase's sweep axis,
+    coloured by regime (the Devil's staircase)."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     for n, t in sweeps.items():
@@ -83,6 +87,8 @@ def _against_transition(ctx, t, kind: str):
 
 
 def fig_swinging(ctx, folder, written, t):
+    """Figure ``NAME_swinging``: ⟨θ⟩, θ peak-to-peak, ⟨α13⟩ and α13 peak-to-peak of the
+    tank-treading points against γ̇*/γ̇*_tt (against γ̇* when γ̇*_tt is unknown)."""
     plt = pyplot()
     g_tt, xs, tt, s = _against_transition(ctx, t, "tt")
     fig, axes = plt.subplots(2, 2, figsize=(9, 6.5))
@@ -104,6 +110,8 @@ def fig_swinging(ctx, folder, written, t):
 
 
 def fig_tumbling(ctx, folder, written, t):
+    """Figure ``NAME_tumbling``: f_θ, ⟨φ⟩, φ peak-to-peak and the α13 statistics of the
+    tumbling points against γ̇*/γ̇*_tb (against γ̇* when γ̇*_tb is unknown)."""
     plt = pyplot()
     g_tb, xs, tb, s = _against_transition(ctx, t, "tb")
     fig, axes = plt.subplots(2, 2, figsize=(9, 6.5))
@@ -122,6 +130,8 @@ def fig_tumbling(ctx, folder, written, t):
 
 
 def fig_phase_lag(ctx, folder, written, t):
+    """Figure ``NAME_phase_lag``: the lags t_Δ^max/T_tt and t_Δ^min/T_tt between α13 and θ of
+    the tank-treading points against γ̇*."""
     plt = pyplot()
     gstar = np.asarray(t["shear_rate"], dtype=float).ravel()
     tt = regime_labels(t).ravel() == "TT"
@@ -142,6 +152,8 @@ def fig_phase_lag(ctx, folder, written, t):
 
 
 def fig_branches(ctx, folder, written, sweeps):
+    """Figure ``NAME_branches``: the increasing and decreasing continuation sweeps side by side
+    (rotation number and φ on the section θ = π/2), where hysteresis shows."""
     plt = pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
     for n, t in sweeps.items():
@@ -172,6 +184,8 @@ def _map_axes(ax, t) -> None:
 
 
 def fig_regime_map(ctx, folder, written, name, t):
+    """Figure ``NAME_regimes`` (``NAME_regimes_<stage>`` for other stages than the sweep): the
+    regime of every point of a two-axis map, one fixed colour per regime and locked ratio."""
     plt = pyplot()
     labels = regime_labels(t).astype(str)
     # every locked ratio keeps its own fixed colour (figure_style.regime_color), named in the legend
@@ -197,6 +211,9 @@ def fig_regime_map(ctx, folder, written, name, t):
 
 
 def fig_map_values(ctx, folder, written, name, t, key, label, what):
+    """Figure ``NAME_<what>`` of a two-axis map: the values ``key`` of a sweep tree
+    (``theta_fraction`` = f_θ/(f_θ + f_φ), or a stored array) as a colour map, labelled
+    ``label``."""
     plt = pyplot()
     x = np.asarray(t["coords"][t["axes"][0]], dtype=float)
     y = np.asarray(t["coords"][t["axes"][1]], dtype=float)

@@ -379,6 +379,9 @@ def _deformable_parameters(c: Checker, m: dict, spec: ModelSpec, compute: str, s
 
 
 def check_physical_axes(c: Checker, model: ModelSpec, axes: list) -> None:
+    """Refuse (through the checker ``c``) sweep axes in physical units that the model cannot
+    convert: a shear rate in 1/s without an outer viscosity, an outer viscosity swept
+    together with η_in*."""
     params = {a.parameter for a in axes}
     for a in axes:
         if a.parameter == "shear_rate" and a.units == "1/s":

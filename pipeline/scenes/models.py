@@ -117,10 +117,14 @@ class ModelFactory:
 
 
 def make_accuracy(d: dict):
+    """The :class:`reduced_model.simulate.Accuracy` of a scene's resolved integration settings
+    ``d``."""
     return Accuracy(**d)
 
 
 def make_map_settings(d: dict):
+    """The :class:`reduced_model.searches.MapSettings` of a scene's resolved section-map
+    settings ``d``."""
     return MapSettings(**d)
 
 

@@ -92,6 +92,9 @@ class StageSpec:
 
 @dataclass
 class Plan:
+    """A scene's plan: the :class:`Scene`, its stages (:class:`StageSpec`, in order, each with
+    its cache key, cached or not and why) and the coefficient set used (``coefficients``:
+    fixed_fits, shipped, file, calibrate or none; ``coefficients_source`` its file)."""
     scene: Scene
     stages: list
     coefficients: str
@@ -164,6 +167,9 @@ def coefficient_stage(scene: Scene) -> tuple[list, str, str | None]:
 
 
 def calibration_stage(scene: Scene, task: dict) -> StageSpec:
+    """The ``calibration`` stage (mesh work) with the spec-0 defaults (N = 578, μ = 6 pN/μm, κ
+    = 0.2 pN·μm, S = 135 μm², V = 94 μm³) overridden by the scene's ``[calibration]`` table
+    ``task``."""
     params = {"n_vertices": 578, "shear_modulus": 6.0, "bending_rigidity": 0.2,
               "area": 135.0, "volume": 94.0}
     params.update(task)

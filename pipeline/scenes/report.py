@@ -422,6 +422,8 @@ def _comparison_points(points, outer_viscosity) -> list:
 
 
 def coexistence(items):
+    """The coexistence intervals of a lock window's result (a list or dict of intervals) as
+    [{from, to}] in U_e."""
     if not items:
         return []
     if isinstance(items, dict):
@@ -478,6 +480,8 @@ def _md_numbers(d, indent="") -> list[str]:
 
 
 def report_text(ctx, files: list) -> str:
+    """The Markdown report ``NAME_report.md`` of a run: model, coefficients, accuracy, units
+    and conversions, key numbers, ``files`` written and the stages with their keys."""
     scene = ctx.scene
     m = scene.model
     plan = ctx.plan

@@ -94,6 +94,7 @@ def load_scene(path, resolution: str | None = None) -> Scene:
 
 # --- bundled scenes -------------------------------------------------------------------
 def bundled_scenes() -> list[Path]:
+    """The bundled scene files (``*.toml`` of :data:`BUNDLED_SCENES_DIR`), sorted."""
     return sorted(BUNDLED_SCENES_DIR.glob("*.toml"))
 
 

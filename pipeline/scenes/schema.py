@@ -69,6 +69,8 @@ def find_line(text: str, keypath: str) -> int | None:
 
 
 def show_value(value) -> str:
+    """A scene value as it would be written in TOML (strings quoted and escaped, booleans
+    lower-case, floats in %g), for one-line error messages."""
     if isinstance(value, str):
         # TOML's own quoting (json's escapes match it): a newline or control character in a
         # value must not break the one-line error
@@ -263,6 +265,8 @@ _AXIS_RANGES = {"U_e": {"ge": 0.0}, "aspect": {"gt": 0.0, "lt": 1.0}, "eta_eff":
 
 
 def check_axis_range(c: Checker, prefix: str, parameter: str, values: list) -> None:
+    """Refuse (through the checker ``c``) any grid value of ``parameter`` outside its accepted
+    range, naming the point."""
     rng = _AXIS_RANGES.get(parameter, {})
     for i, v in enumerate(values):
         bad = (("ge" in rng and not v >= rng["ge"]) or ("gt" in rng and not v > rng["gt"])
@@ -275,6 +279,8 @@ def check_axis_range(c: Checker, prefix: str, parameter: str, values: list) -> N
 
 
 def parse_axis(c: Checker, sweep: dict, name: str, resolution: str) -> Axis | None:
+    """The :class:`Axis` of ``[sweep.<name>]`` (parameter, units, grid at ``resolution``),
+    checked; None when the table is absent."""
     prefix = f"sweep.{name}"
     t = c.table(sweep, name, "sweep")
     if t is None:
@@ -309,6 +315,8 @@ def _check_plots(c, compute, model, axes, continuation, plots):
 
 
 def parse_ratio(c: Checker, table: dict, prefix: str, default="1:1"):
+    """The ``ratio = "P:Q"`` of a table as [P, Q], coprime positive integers (default
+    ``default``)."""
     text = c.string(table, "ratio", prefix, default)
     m = re.fullmatch(r"\s*(\d+)\s*:\s*(\d+)\s*", text)
     if not m or int(m.group(1)) < 1 or int(m.group(2)) < 1 or \
@@ -318,6 +326,8 @@ def parse_ratio(c: Checker, table: dict, prefix: str, default="1:1"):
 
 
 def parse_bracket(c: Checker, table: dict, key: str, prefix: str, required=False, gt=None):
+    """The ``[LO, HI]`` of ``key`` in a table, checked (LO < HI, LO > ``gt`` if given); None
+    when absent and not ``required``."""
     v = c.numbers(table, key, prefix, None, length=2)
     if v is None:
         if required:
