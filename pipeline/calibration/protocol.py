@@ -133,7 +133,8 @@ def _jsonable(v):
 
 def refit(calibration: Calibration, **options) -> Calibration:
     """The fits again from the equilibria stored in a calibration (or a potentials file
-    read back), without mesh work: other powers (``powers={'F2': (0, 1, 2)}``),
+    read back), without mesh work: other powers (``powers={'F2': (0, 1, 2)}`` with
+    ``F2_construction='full'``: the tangent F2 is a straight line),
     ``weighting``, ``F2_window``, ``f1_extrapolation``, ``f_grid_points``. Returns a new
     Calibration with the new fits, the 'fitted' and 'F2_data_muR0sq' columns and the
     fit-dependent summary updated, and the options recorded."""

@@ -27,6 +27,7 @@ import shlex
 import subprocess
 import sys
 import traceback
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -37,10 +38,9 @@ PAGES = sorted([ROOT / "README.md"] + list((ROOT / "docs").glob("*.md")))
 #: illustration blocks (not run) per page; every other page has none
 ILLUSTRATIONS = {"docs/searches.md": 3}
 #: pages that run longer than a few seconds (seconds measured on 2 busy cores, kernels compiled)
-SLOW_PAGES = {"docs/calibration.md": "a 578-vertex calibration and two transition searches, ≈ 60 s"}
+SLOW_PAGES = {"docs/calibration.md": "a 578-vertex calibration and its comparison with the fixed fits: 66 s"}
 #: pages without runnable Python, and why (every other page must have some)
 NO_PYTHON = {
-    "README.md": "set-up and commands (shell); the tutorial is the Python entry",
     "docs/api.md": "generated reference (signatures, not examples)",
     "docs/citation.md": "what is implemented and cited, no code",
     "docs/performance.md": "timing tables; the benchmarks/ scripts are the code",
@@ -133,15 +133,13 @@ def run_page(path: Path, cwd: Path, monkeypatch) -> dict:
         needed = block.option("requires")
         if needed and not requirement_met(needed):
             counts["skipped"] += 1
+            warnings.warn(f"{where}: snippet not run: it needs {needed}, which does not exist yet")
             continue
         # the page and line in the code's file name: a traceback points at the snippet
         exec(compile(block.text, where, "exec"), namespace)
         counts["run"] += 1
-    try:
-        import matplotlib.pyplot as plt
-        plt.close("all")
-    except ImportError:
-        pass
+    if "matplotlib.pyplot" in sys.modules:  # figures a page drew stay open otherwise
+        sys.modules["matplotlib.pyplot"].close("all")
     return counts
 
 
@@ -172,6 +170,8 @@ def test_the_fence_reader_on_a_page(tmp_path):
     assert blocks[2].illustration and not blocks[0].illustration
     assert requirement_met("os.path") and not requirement_met("os.no_such")
     assert not requirement_met("no_such_module.name")
+    assert resolves("reduced_model.observables.classify") and resolves("pipeline.units")
+    assert not resolves("reduced_model.observables.no_such") and not resolves("pipeline.no_such.name")
 
 
 def test_a_failing_snippet_names_its_page_and_line(tmp_path, monkeypatch):
@@ -184,3 +184,35 @@ def test_a_failing_snippet_names_its_page_and_line(tmp_path, monkeypatch):
         run_page(page, work, monkeypatch)
     files = [frame.filename for frame in traceback.extract_tb(info.value.__traceback__)]
     assert "bad.md:5" in files
+
+
+#: names the pages may cite before they exist (an API another branch is adding)
+PENDING_NAMES = {"pipeline.results.load"}
+DOTTED = re.compile(r"\b((?:mesh_sim|reduced_model|pipeline)(?:\.[A-Za-z_][A-Za-z0-9_]*)+)")
+
+
+def resolves(reference: str) -> bool:
+    """``pkg.module.name`` names a module, or an attribute of the longest importable prefix."""
+    parts = reference.split(".")
+    for k in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:k]))
+        except ImportError:
+            continue
+        for attribute in parts[k:]:
+            if not hasattr(obj, attribute):
+                return False
+            obj = getattr(obj, attribute)
+        return True
+    return False
+
+
+@pytest.mark.parametrize("path", [pytest.param(p, id=rel(p)) for p in PAGES if p.name != "api.md"])
+def test_the_page_cites_only_code_that_exists(path):
+    """Every dotted name of our packages a page cites (``reduced_model.observables.classify``,
+    ``pipeline.units``) imports or resolves: a renamed or moved function is a stale page."""
+    text = path.read_text(encoding="utf-8")
+    stale = sorted({m.group(1) for m in DOTTED.finditer(text)
+                    if not m.group(1).endswith(".md") and m.group(1) not in PENDING_NAMES
+                    and not resolves(m.group(1))})
+    assert stale == []
