@@ -130,7 +130,10 @@ def data_comment(module, name: str) -> str:
 
 
 def value_text(value) -> str:
-    text = _clean(repr(value)).replace("\n", " ")
+    if isinstance(value, (set, frozenset)):       # a set's order changes from run to run
+        text = f"{type(value).__name__}({{{', '.join(repr(v) for v in sorted(value, key=repr))}}})"
+    else:
+        text = _clean(repr(value)).replace("\n", " ")
     return text if len(text) <= MAX_VALUE_CHARS else text[:MAX_VALUE_CHARS - 1] + "…"
 
 

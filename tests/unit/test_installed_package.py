@@ -46,7 +46,8 @@ def installed(tmp_path_factory):
 
 def run(installed, *args):
     exe, work = installed
-    env = dict(os.environ, RBCSHEAR_CACHE=str(work / "cache"))
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}   # the installed package, not a checkout
+    env["RBCSHEAR_CACHE"] = str(work / "cache")
     return subprocess.run([str(exe), *args], cwd=work, env=env, capture_output=True, text=True, timeout=600)
 
 
