@@ -641,10 +641,31 @@ def _coexistence_intervals(model: FixedShapeModel, p, q, lower, upper, tol, sett
     return max_cycles, intervals
 
 
+class _Steps:
+    """The named steps of a search, reported to ``progress(done, total, step)`` as each
+    starts (done = steps finished before it) and once at the end (done = total, step "");
+    ``progress`` None reports nothing."""
+
+    def __init__(self, progress, names):
+        self.progress, self.names = progress, list(names)
+
+    def start(self, name):
+        if self.progress is not None:
+            self.progress(self.names.index(name), len(self.names), name)
+
+    def finish(self):
+        if self.progress is not None:
+            self.progress(len(self.names), len(self.names), "")
+
+
+#: the checks of :func:`check_window_edges`, in the order they run
+CHECK_POINTS = ("below_lower", "above_lower", "below_upper", "above_upper")
+
+
 def locking_window(model: FixedShapeModel, ratio=(1, 1), bracket=(0.0, 2.0), tol=1e-6,
                    settings: MapSettings = MapSettings(), check=True,
                    check_offset: float | None = None, branches=True,
-                   initial=None) -> LockWindow:
+                   initial=None, progress=None) -> LockWindow:
     """Edges in U_e of the p:q locking window of a fixed-shape model (spec 1.4).
 
     model : FixedShapeModel (its U_e is ignored; axes, potential, η_eff* are used);
@@ -652,9 +673,15 @@ def locking_window(model: FixedShapeModel, ratio=(1, 1), bracket=(0.0, 2.0), tol
     outside the window; tol : absolute tolerance in U_e.
     check : classify() at lower ± δ and upper ± δ (δ = check_offset, default 5 % of the
     width, at least 10 tol). branches : also locate coexisting cycles.
+    progress : None or a callable progress(done, total, step) called as each step starts
+    ("bracket", "lower edge", "upper edge", "branches", "check <point>") and with
+    done = total at the end.
     Raises ValueError for an invalid bracket or one that holds no p:q window.
     """
     t0 = time.perf_counter()
+    steps = _Steps(progress, ["bracket", "lower edge", "upper edge"] + (["branches"] if branches else [])
+                   + ([f"check {name}" for name in CHECK_POINTS] if check else []))
+    steps.start("bracket")
     if not isinstance(model, FixedShapeModel):
         raise ValueError(f"locking_window needs a FixedShapeModel; got {type(model).__name__}")
     p, q = parse_ratio(ratio)
@@ -678,13 +705,16 @@ def locking_window(model: FixedShapeModel, ratio=(1, 1), bracket=(0.0, 2.0), tol
             raise ValueError(f"bracket [{lo:g}, {hi:g}] holds no {p}:{q} window (φ turns "
                              f"{side} than {q}π per {p} θ-rotations at both ends and at 31 "
                              f"points between)")
-        kind = "max" if s_lo < 0 else "min"
-        left, right = _edge(ind, kind, lo, inside, tol), _edge(ind, kind, inside, hi, tol)
-        kind_lower = kind_upper = kind
+        kind_lower = kind_upper = "max" if s_lo < 0 else "min"
+        lo_left, hi_left, lo_right, hi_right = lo, inside, inside, hi
     else:
         kind_lower = "max" if s_lo < 0 else "min"
         kind_upper = "min" if s_lo < 0 else "max"
-        left, right = _edge(ind, kind_lower, lo, hi, tol), _edge(ind, kind_upper, lo, hi, tol)
+        lo_left, hi_left, lo_right, hi_right = lo, hi, lo, hi
+    steps.start("lower edge")
+    left = _edge(ind, kind_lower, lo_left, hi_left, tol)
+    steps.start("upper edge")
+    right = _edge(ind, kind_upper, lo_right, hi_right, tol)
     lower, upper = min(left, right), max(left, right)
     phi_lower = ind.extremum(lower, kind_lower).start
     phi_upper = ind.extremum(upper, kind_upper).start
@@ -695,12 +725,15 @@ def locking_window(model: FixedShapeModel, ratio=(1, 1), bracket=(0.0, 2.0), tol
                                                 settings))
     max_cycles, coexistence = 0, []
     if branches:
+        steps.start("branches")
         max_cycles, coexistence = _coexistence_intervals(model, p, q, lower, upper, tol,
                                                          settings)
     checks = {}
     if check:
         delta = check_offset if check_offset is not None else max(0.05 * (upper - lower), 10 * tol)
-        checks = check_window_edges(model, (p, q), lower, upper, delta, initial=initial)
+        checks = check_window_edges(model, (p, q), lower, upper, delta, initial=initial,
+                                    progress=lambda name: steps.start(f"check {name}"))
+    steps.finish()
     return LockWindow((p, q), lower, upper, tol,
                       "TT side" if s_lo < 0 else "TB side", phi_lower, phi_upper, max_cycles,
                       coexistence, stable_mid, checks, evaluations,
@@ -708,21 +741,23 @@ def locking_window(model: FixedShapeModel, ratio=(1, 1), bracket=(0.0, 2.0), tol
 
 
 def check_window_edges(model: FixedShapeModel, ratio, lower, upper, delta, initial=None,
-                       accuracy: Accuracy | None = None) -> dict:
+                       accuracy: Accuracy | None = None, progress=None) -> dict:
     """classify() at lower−δ, lower+δ, upper−δ, upper+δ; 'passed' when the two inside
     points are locked p:q and the two outside points are not (points below U_e = 0 are
-    skipped)."""
+    skipped). progress : None or a callable progress(point) called before each
+    classify() with the point's name (one of :data:`CHECK_POINTS`)."""
     from reduced_model.observables import classify
     p, q = ratio
     acc = accuracy or check_accuracy_for(ratio)
-    points = {"below_lower": lower - delta, "above_lower": lower + delta,
-              "below_upper": upper - delta, "above_upper": upper + delta}
+    points = dict(zip(CHECK_POINTS, (lower - delta, lower + delta, upper - delta, upper + delta)))
     out = {"offset": delta}
     ok = True
     for name, u in points.items():
         if u < 0:
             out[name] = None
             continue
+        if progress is not None:
+            progress(name)
         c = classify(model.with_U_e(u), acc, initial)
         locked = c.regime == "locked" and c.ratio == [p, q]
         inside = name in ("above_lower", "below_upper")

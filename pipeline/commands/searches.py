@@ -4,7 +4,9 @@
                          --ratio P:Q --bracket LO HI [--tol T] [--no-check] [--json]
         → lower, upper (U_e, absolute tolerance T), width, the branch of each edge
           (phi_lower, phi_upper: φ of the cycle on the section θ = π/2), coexisting
-          cycles, and the count checks just inside and outside each edge.
+          cycles, and the count checks just inside and outside each edge. A progress
+          bar over the search's steps (bracket, edges, branches, checks) on stderr when
+          it is a terminal (not with ``rbcshear --quiet``).
 
     rbcshear transitions --model deformable --potential {F0,Fa} --eta-in X [--eta-mb X]
                          [--fa-shape-term] [--tol T] [--bracket-tb LO HI]
@@ -89,8 +91,19 @@ def lock_window_handler(args) -> dict:
     bracket = _check_bracket("--bracket", args.bracket)
     tol = _check_positive("--tol", args.tol)
     model = FixedShapeModel(axes, 0.0, args.potential, eta_eff)
-    window = locking_window(model, ratio, bracket, tol, _map_settings(args),
-                            check=not args.no_check, branches=not args.no_branches)
+    bar = progress_bar(1, "lock-window")
+    bar.unit = "step"
+
+    def progress(done, total, step):
+        bar.total, bar.n = total, done
+        bar.set_postfix_str(step)   # refreshes the bar
+
+    try:
+        window = locking_window(model, ratio, bracket, tol, _map_settings(args),
+                                check=not args.no_check, branches=not args.no_branches,
+                                progress=None if bar.disable else progress)
+    finally:
+        bar.close()
     out = {"lower": window.lower, "upper": window.upper, "width": window.width,
            "ratio": list(window.ratio), "tol": tol, "units": "U_e = E0* c0/(γ̇* V*)",
            "potential": args.potential, "axes": list(axes), "eta_eff": eta_eff}

@@ -124,6 +124,47 @@ def test_lock_window_json(capsys):
     assert 0.0 <= d["phi_lower"] < np.pi
 
 
+LOCK_WINDOW_1TO1 = ["lock-window", "--potential", "F0", "--axes", "1", "0.25", "1", "--eta-eff", "1",
+                    "--ratio", "1:1", "--bracket", "0.775", "0.795", "--tol", "1e-4", "--json"]
+
+
+def test_lock_window_progress_only_on_a_terminal_and_never_on_stdout(capsys, monkeypatch):
+    """Issue 13: a bar over the search's steps on stderr when it is a terminal, silenced by
+    --quiet; stdout stays one JSON object either way."""
+    import sys
+
+    from pipeline.progress import QUIET_ENV
+
+    monkeypatch.delenv(QUIET_ENV, raising=False)
+    code, out, err = _run(capsys, LOCK_WINDOW_1TO1)        # stderr captured: not a terminal
+    assert code == 0 and err == ""
+    plain = json.loads(out)
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    code, out, err = _run(capsys, LOCK_WINDOW_1TO1)
+    untimed = lambda d: {k: v for k, v in d.items() if k not in ("seconds", "edge_seconds")}  # noqa: E731
+    assert code == 0 and untimed(json.loads(out)) == untimed(plain)
+    # the bar went through every step: bracket, two edges, branches, four checks
+    assert "lock-window" in err and "8/8" in err and "check above_upper" in err
+    code, out, err = _run(capsys, ["--quiet"] + LOCK_WINDOW_1TO1)
+    assert code == 0 and err == "" and json.loads(out)["lower"] == plain["lower"]
+    monkeypatch.delenv(QUIET_ENV, raising=False)
+
+
+def test_locking_window_reports_its_steps_in_order():
+    """The progress callback: each step as it starts, done rising by one, done = total at
+    the end; the window is the same with and without it."""
+    from reduced_model.searches import locking_window
+
+    model = FixedShapeModel(RBC_AXES, 0.0, "F0", 1.0)
+    seen = []
+    with_progress = locking_window(model, (1, 1), (0.775, 0.795), 1e-4, check=False,
+                                   progress=lambda *a: seen.append(a))
+    plain = locking_window(model, (1, 1), (0.775, 0.795), 1e-4, check=False)
+    assert [s for _, _, s in seen] == ["bracket", "lower edge", "upper edge", "branches", ""]
+    assert [d for d, _, _ in seen] == [0, 1, 2, 3, 4] and {t for _, t, _ in seen} == {4}
+    assert (with_progress.lower, with_progress.upper) == (plain.lower, plain.upper)
+
+
 def test_lock_window_empty_bracket_is_refused(capsys):
     code, _, err = _run(capsys, ["lock-window", "--axes", "1", "0.25", "1", "--bracket", "0.1",
                                  "0.3", "--no-check"])
