@@ -522,12 +522,14 @@ def equilibrium_checks(x, pulled, record=None, x_rest=None, expected_phase=None,
 @dataclass(eq=False)
 class PhaseState:
     """One checked equilibrium of a family: x (N,3) μm, the protocol's record
-    (measure_state + force_pN, mode, separation_um, ...; record['checks'] = checks) and
-    the checks of :func:`equilibrium_checks`."""
+    (measure_state + force_pN, mode, separation_um, ...; record['checks'] = checks), the
+    checks of :func:`equilibrium_checks` and the restraints and load it is in equilibrium
+    with (a :class:`~mesh_sim.constraints.ConstraintSet`, or None)."""
 
     x: np.ndarray
     record: dict
     checks: dict
+    constraints: object = None
 
     @property
     def ok(self):
@@ -598,7 +600,7 @@ class PhaseSetup:
         for st in curve.states:
             checks = self.check(st.x, st.record)
             st.record["checks"] = checks
-            out.append(PhaseState(st.x, st.record, checks))
+            out.append(PhaseState(st.x, st.record, checks, st.constraints))
         return out
 
     def force(self, forces_pN, x_start=None, start_force_pN=0.0, max_substep_pN=10.0,

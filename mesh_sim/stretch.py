@@ -143,11 +143,14 @@ def _areas(model, x):
 
 @dataclass
 class StretchState:
-    """One equilibrium of a stretching protocol: x (N,3) μm and its measurements."""
+    """One equilibrium of a stretching protocol: x (N,3) μm, its measurements, the
+    minimizer's result and the restraints and load it is in equilibrium with (the
+    :class:`~mesh_sim.constraints.ConstraintSet`, for the external forces of an export)."""
 
     x: np.ndarray
     record: dict
     result: object = None
+    constraints: object = None
 
     @property
     def converged(self):
@@ -250,7 +253,7 @@ def stretch_force_control(rest, forces_pN, patches=None, contact_diameter_um=DEF
         rec["force_pN"] = f_target
         rec["mode"] = "force"
         rec["n_evaluations_total"] = n_eval
-        curve.states.append(StretchState(x.copy(), rec, result))
+        curve.states.append(StretchState(x.copy(), rec, result, cs))
         if progress is not None:
             progress(rec)
     return curve
@@ -305,7 +308,7 @@ def stretch_displacement_control(rest, separations_um, patches=None,
         rec["separation_residual_um"] = sep_rec["residual_um"]
         rec["mode"] = "displacement"
         rec["n_evaluations_total"] = n_eval
-        curve.states.append(StretchState(x.copy(), rec, result))
+        curve.states.append(StretchState(x.copy(), rec, result, cs))
         if progress is not None:
             progress(rec)
     return curve

@@ -20,7 +20,6 @@ import sys
 
 from pipeline import __version__
 from pipeline.commands.printing import json_safe
-from pipeline.outputs import write_pvd
 from pipeline.progress import progress_enabled
 
 # the minimizer's small BLAS calls gain nothing from threads on a shared 2-core machine
@@ -92,7 +91,8 @@ def register(subparsers) -> None:
     s.add_argument("--free-axis", action="store_true",
                    help="do not hold the patch centroids on the x1 axis (force control in tension only)")
     s.add_argument("--out", metavar="DIR", default=None,
-                   help="write one VTU per state and the Mills comparison figure (PNG+PDF) here")
+                   help="write one VTU per state, their ParaView series stretch.pvd, stretch.json and the "
+                        "Mills comparison figure (PNG+PDF) here")
     s.set_defaults(handler=run_stretch, printer=print_stretch)
 
 
@@ -159,48 +159,10 @@ def _rest_state(args, relax=True):
     return build_rest_state(n, seed=args.seed, **params)
 
 
-def triangle_data(x, faces, x_rest=None) -> dict:
-    """Per-triangle (cell) data for ParaView: area (μm²) and, against the rest shape, the
-    area strain A/A0 − 1."""
-    import numpy as np
-
-    def areas(v):
-        a, b, c = (v[faces[:, k]] for k in range(3))
-        return 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
-
-    out = {"area_um2": areas(np.asarray(x))}
-    if x_rest is not None:
-        out["area_strain"] = out["area_um2"] / areas(np.asarray(x_rest)) - 1.0
-    return out
-
-
-def _point_data(model, x, x_rest=None, constraints=None):
-    """Per-vertex forces (pN) of each term and in total, energy densities (pN/um)."""
-    import numpy as np
-
-    data = {}
-    grads = model.term_gradients(x)
-    total = np.zeros_like(x)
-    for name, g in grads.items():
-        data[f"force_{name}_pN"] = -g
-        total -= g
-    data["force_membrane_pN"] = total
-    if constraints is not None and len(constraints):
-        ext = np.zeros_like(x)
-        constraints.energy_gradient(np.ascontiguousarray(x), ext)
-        data["force_external_pN"] = -ext
-        data["force_residual_pN"] = total - ext
-    for name, dens in model.vertex_energy_densities(x).items():
-        data[f"energy_density_{name}_pN_per_um"] = dens
-    data["mean_curvature_abs_per_um"] = model.mean_curvature(x)
-    if x_rest is not None:
-        data["displacement_um"] = x - x_rest
-    return data
-
-
 # ------------------------------------------------------------------ mesh
 def run_mesh(args) -> dict:
     from mesh_sim.mesh import write_mesh
+    from pipeline.state_series import vertex_data
 
     rest = _rest_state(args, relax=not args.no_relax)
     report = rest.quality()
@@ -210,12 +172,17 @@ def run_mesh(args) -> dict:
     report["energy_pNum"] = {k: v for k, v in terms.items()}
     report["energy_J"] = terms["free_energy"] * 1e-18
     if args.out:
-        write_mesh(args.out, rest.vertices, rest.faces, _point_data(rest.model, rest.vertices))
+        write_mesh(args.out, rest.vertices, rest.faces, vertex_data(rest.model, rest.vertices))
         report["written"] = os.path.abspath(args.out)
     return report
 
 
 # ------------------------------------------------------------------ stretch
+#: the scalars of a state written as field data of its VTU (forces pN, lengths μm, energies pN·μm)
+FIELD_KEYS = ("force_pN", "separation_um", "target_separation_um", "L1_um", "L2_um", "L3_um", "alpha13",
+              "alpha12", "energy_J", "free_energy_pNum", "bond_energy_pNum", "bending_energy_pNum",
+              "local_area_energy_pNum", "global_area_energy_pNum", "volume_energy_pNum", "area_rel_dev",
+              "volume_rel_dev", "converged")
 STATE_KEYS = ("force_pN", "L1_um", "L2_um", "L3_um", "alpha13", "alpha12", "energy_J", "converged")
 
 
@@ -388,24 +355,22 @@ def _write_stretch_files(args, rest, curve, mode: str, datasets, result: dict) -
 
     import numpy as np
 
-    from mesh_sim.mesh import write_mesh
     from mesh_sim.validation import plot_mills_comparison
+    from pipeline.state_series import SeriesState, write_state_series
 
     forces = curve.column("force_pN")
     order = np.argsort(forces)
-    written = []
     width = len(str(len(curve.states)))
     series = []
     for i, st in enumerate(curve.states):
-        tag = f"f{st.record['force_pN']:.1f}pN" if mode == "force" else f"d{st.record['target_separation_um']:.2f}um"
-        path = os.path.join(args.out, f"state_{i:0{width}d}_{tag}.vtu")
-        write_mesh(path, st.x, rest.faces, _point_data(rest.model, st.x, rest.vertices),
-                   cell_data=triangle_data(st.x, rest.faces, rest.vertices))
-        written.append(path)
-        series.append((st.record["force_pN"] if mode == "force" else st.record["target_separation_um"],
-                       os.path.basename(path)))
-    written.append(str(write_pvd(os.path.join(args.out, "stretch.pvd"), series,
-                                 "force (pN)" if mode == "force" else "bead separation (um)")))
+        rec = st.record
+        tag = f"f{rec['force_pN']:.1f}pN" if mode == "force" else f"d{rec['target_separation_um']:.2f}um"
+        series.append(SeriesState(rec["force_pN"] if mode == "force" else rec["target_separation_um"],
+                                  f"state_{i:0{width}d}_{tag}.vtu", st.x, st.constraints,
+                                  dict(state_index=i, **{k: rec.get(k, math.nan) for k in FIELD_KEYS})))
+    written = [str(p) for p in write_state_series(args.out, "stretch.pvd", series, rest.model, rest.faces,
+                                                  rest.vertices, "force (pN)" if mode == "force"
+                                                  else "bead separation (um)")]
     if datasets is not None:
         written += plot_mills_comparison(
             forces[order], curve.column("L1_um")[order], curve.column("L3_um")[order],
@@ -445,4 +410,4 @@ def print_stretch(result: dict) -> None:
         print(f"wrote {len(result['written'])} files")
 
 
-__all__ = ["register", "run_mesh", "run_stretch", "print_stretch", "triangle_data", "MAX_FORCE_PN", "STATE_KEYS"]
+__all__ = ["register", "run_mesh", "run_stretch", "print_stretch", "MAX_FORCE_PN", "STATE_KEYS", "FIELD_KEYS"]

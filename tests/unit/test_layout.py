@@ -18,7 +18,8 @@ PACKAGES = ("mesh_sim", "reduced_model", "pipeline")
 #: layers of pipeline, bottom first: a module may import its own layer or lower ones
 PIPELINE_LAYERS = (
     ("pipeline", "pipeline.exports", "pipeline.units", "pipeline.budget", "pipeline.cache",
-     "pipeline.outputs", "pipeline.results", "pipeline.progress", "pipeline.resources"),
+     "pipeline.outputs", "pipeline.results", "pipeline.progress", "pipeline.resources",
+     "pipeline.state_series"),
     ("pipeline.sweeps", "pipeline.calibration"),
     ("pipeline.experiments",),
     ("pipeline.scenes",),

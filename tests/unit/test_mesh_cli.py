@@ -63,6 +63,20 @@ def test_stretch_json_and_files(capsys, tmp_path):
     assert np.abs(rest.cell_data["area_strain"][0]).max() < 1e-3
     assert np.isclose(rest.cell_data["area_um2"][0].sum(), 135.0, rtol=1e-3)
     assert pulled.cell_data["area_strain"][0].max() > 1e-3
+    np.testing.assert_allclose(pulled.cell_data["stretch_major"][0] * pulled.cell_data["stretch_minor"][0],
+                               1 + pulled.cell_data["area_strain"][0], rtol=1e-9)
+    # field data: the state's recorded numbers; point data: the bead force ±f on the patches,
+    # balanced by the membrane to within the residual of the patch's vertices
+    for mesh, state in zip((rest, pulled), rep["states"]):
+        assert float(mesh.field_data["force_pN"][0]) == state["force_pN"]
+        assert float(mesh.field_data["alpha13"][0]) == state["alpha13"]
+        pd = mesh.point_data
+        r_max = np.linalg.norm(pd["force_residual_pN"], axis=1).max()
+        assert r_max == pytest.approx(state["max_residual_force_pN"], rel=1e-6)
+        for sign in (1, -1):
+            patch = pd["bead_patch"] == sign
+            assert pd["force_external_pN"][patch, 0].sum() == pytest.approx(sign * state["force_pN"], abs=1e-9)
+            assert abs(pd["force_membrane_pN"][patch, 0].sum() + sign * state["force_pN"]) <= patch.sum() * r_max
 
 
 def test_stretch_displacement_control_and_patch_fraction(capsys):
