@@ -15,7 +15,8 @@ Data flow, one module per step (each imports only the ones before it):
 - :mod:`~pipeline.calibration.comparison` — the dynamics with calibrated potentials against
   the fixed fits; :mod:`~pipeline.calibration.sensitivity` — the calibrated transitions'
   sensitivity to the calibration's choices; :mod:`~pipeline.calibration.barrier_fits` —
-  fits of the barrier F(φ) of ``rbcshear barrier``.
+  fits of the barrier F(φ) of ``rbcshear barrier``; :mod:`~pipeline.calibration.shapes` —
+  the equilibria as ParaView series (``calibrate --export-shapes``).
 
 The names below are imported from their module on first use (:mod:`pipeline.exports`):
 ``from pipeline.calibration import read_potentials`` does not import the mesh.
@@ -33,5 +34,6 @@ _EXPORTS = {
     "comparison": ("compare", "ratios", "F2_construction_transitions", "finite_or_none"),
     "sensitivity": ("run_sensitivity", "sensitivity_table", "sensitivity_variants"),
     "barrier_fits": ("barrier_shape", "fit_barrier_shapes", "fit_one"),
+    "shapes": ("export_shapes",),
 }
 __all__, __getattr__ = lazy_exports(__name__, _EXPORTS)

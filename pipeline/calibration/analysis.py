@@ -32,13 +32,14 @@ by more than ``metastable_tol`` μR0²).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import CubicSpline
 
 from pipeline.calibration.options import COLUMN_UNITS, MODE_CODES, PN_UM_TO_J, THIN_AXIS_CODES
 
-__all__ = ["Family", "rows_of", "zero_force_record", "analyse_family", "path_reach",
+__all__ = ["Family", "StateShape", "EquilibriumShapes", "rows_of", "zero_force_record", "analyse_family", "path_reach",
            "zero_crossing", "worst_integral_check", "direct_factor_comparison",
            "effective_force_comparison"]
 
@@ -94,14 +95,41 @@ def _row(state, family, path, unit, F_rest):
     }
 
 
+@dataclass(eq=False)
+class StateShape:
+    """What an export needs of one equilibrium beyond its row: the vertex coordinates
+    x (N, 3) μm and the restraints and load it is in equilibrium with (a
+    :class:`~mesh_sim.constraints.ConstraintSet`, or None)."""
+
+    x: np.ndarray
+    constraints: object = None
+
+
+@dataclass(eq=False)
+class EquilibriumShapes:
+    """The shapes of a calibration's equilibria (kept only when an export asks for them):
+    the energy model (for the per-vertex forces), the rest vertices (μm; the reference of
+    the strains), the faces (M, 3) and, per family, one :class:`StateShape` per row of
+    its equilibria (same order), with the family's protocol paths (names and row indices)."""
+
+    model: object
+    rest_vertices: np.ndarray
+    faces: np.ndarray
+    states: dict            # family → [StateShape] per row
+    paths: dict             # family → [{"name", "ref", "rows"}]
+
+
 class Family:
     """The rows of one family and its protocol paths (lists of row indices; a path may
-    start at a reference row of another path)."""
+    start at a reference row of another path). With ``keep_shapes`` it also keeps, per
+    row, the state's vertex coordinates and restraints (:attr:`shapes`, for an export;
+    None otherwise, so a calibration without export holds no coordinates)."""
 
-    def __init__(self, name):
+    def __init__(self, name, keep_shapes=False):
         self.name = name
         self.rows = []
         self.paths = []   # dicts: name, ref (row index or None), rows [indices]
+        self.shapes = [] if keep_shapes else None   # per row: StateShape
 
     def add_path(self, name, states, unit, F_rest, ref=None):
         """Add a protocol path of checked states as rows (energies relative to F_rest,
@@ -111,6 +139,8 @@ class Family:
         for s in states:
             self.rows.append(_row(s, self.name, pid, unit, F_rest))
             idx.append(len(self.rows) - 1)
+            if self.shapes is not None:
+                self.shapes.append(StateShape(np.array(s.x), s.constraints))
         self.paths.append({"name": name, "ref": ref, "rows": idx})
         return idx
 

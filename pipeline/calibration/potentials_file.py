@@ -63,6 +63,9 @@ class Calibration:
     parameters: dict = field(default_factory=dict)
     provenance: dict = field(default_factory=dict)
     source: str = ""
+    #: the equilibria's shapes (:class:`~pipeline.calibration.analysis.EquilibriumShapes`)
+    #: when the calibration was asked to keep them; never written to or read from a file
+    shapes: object = field(default=None, repr=False, compare=False)
 
     def coefficient_set(self, name: str | None = None) -> CoefficientSet:
         """The calibrated functions as a coefficient set for the reduced model."""

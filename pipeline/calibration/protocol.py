@@ -49,8 +49,8 @@ from tqdm import tqdm
 from mesh_sim.mesh import MAX_VERTICES, MIN_VERTICES
 from mesh_sim.quarter_turn import mirror_softening, phi0_setup, quarter_turn_setup, quarter_turn_zero_force
 from mesh_sim.rest_state import build_rest_state
-from pipeline.calibration.analysis import (Family, analyse_family, path_reach, rows_of, worst_integral_check,
-                                           zero_crossing, zero_force_record)
+from pipeline.calibration.analysis import (EquilibriumShapes, Family, analyse_family, path_reach, rows_of,
+                                           worst_integral_check, zero_crossing, zero_force_record)
 from pipeline.calibration.fits import calibration_fits, fit_rows, fit_summary, fixed_fit_barrier
 from pipeline.calibration.options import (CALIBRATION_CODE, COLUMN_UNITS, FAMILIES, PHI90_BRANCHES, PN_UM_TO_J,
                                           ZERO_FORCE_TOL_PN, calibration_code_sha256, check_number,
@@ -179,7 +179,7 @@ def refit(calibration: Calibration, **options) -> Calibration:
 
 
 def calibrate(n_vertices=None, shear_modulus=6.0, bending_rigidity=0.2, area=135.0, volume=94.0,
-              progress=True, preset=None, **options) -> Calibration:
+              progress=True, preset=None, keep_shapes=False, **options) -> Calibration:
     """Regenerate F1, F2, α12, f2, f3 from the membrane mesh (spec 2.4–2.5).
 
     n_vertices: mesh resolution (100 … 200 000; default 578, or the preset's);
@@ -189,6 +189,9 @@ def calibrate(n_vertices=None, shear_modulus=6.0, bending_rigidity=0.2, area=135
     accuracy preset of :mod:`mesh_sim.presets` ('fast', 'standard' = the defaults,
     'precise'), which sets N, the minimizer tolerance and the stretch points; explicit
     arguments override it, and the preset is recorded in the summary and the provenance.
+    keep_shapes: also keep every equilibrium's vertex coordinates and restraints in
+    ``Calibration.shapes`` (for :func:`pipeline.calibration.shapes.export_shapes`; not
+    written to the potentials file, and the fits and equilibria are the same).
     options: see :data:`~pipeline.calibration.options.DEFAULT_OPTIONS` (protocols, fit powers, tolerances, the command
     line for the provenance).
 
@@ -196,7 +199,7 @@ def calibrate(n_vertices=None, shear_modulus=6.0, bending_rigidity=0.2, area=135
     zero-force state, the reach of every protocol, the energy-vs-work checks, the
     comparison with the fixed fits and the timings by stage (s).
     """
-    run = _checked_run(n_vertices, shear_modulus, bending_rigidity, area, volume, preset, options)
+    run = _checked_run(n_vertices, shear_modulus, bending_rigidity, area, volume, preset, options, keep_shapes)
     t_all = time.perf_counter()
     prog = _Progress(progress, len(STAGES))
     timer = _Timer(prog)
@@ -259,7 +262,7 @@ class _Run:
     summary: dict = None
 
 
-def _checked_run(n_vertices, shear_modulus, bending_rigidity, area, volume, preset, options):
+def _checked_run(n_vertices, shear_modulus, bending_rigidity, area, volume, preset, options, keep_shapes=False):
     """The arguments of :func:`calibrate` with the preset applied, checked (a ``ValueError``
     naming the first bad one) before any mesh work."""
     given = set(options) | ({"n_vertices"} if n_vertices is not None else set())
@@ -280,7 +283,8 @@ def _checked_run(n_vertices, shear_modulus, bending_rigidity, area, volume, pres
     common = dict(contact_diameter_um=opts["contact_diameter_um"], tracer_stiffness=opts["tracer_stiffness"],
                   force_tol_pN=opts["force_tol_pN"], round_anisotropy=opts["round_anisotropy"])
     return _Run(n=n, mu=mu, kappa=kappa, S=S, V=V, R0=R0, v_max=v_max, opts=opts, unit=energy_unit_pNum(mu, S),
-                preset=preset, given=given, model_params=model_params, common=common)
+                preset=preset, given=given, model_params=model_params, common=common,
+                phi0=Family("phi0", keep_shapes), phi90=Family("phi90", keep_shapes))
 
 
 def _rest_state(run):
@@ -485,9 +489,12 @@ def _calibration(run, timings):
     provenance["preset"] = preset or ""
     provenance["code_sha256"] = calibration_code_sha256()
     provenance["code_files"] = list(CALIBRATION_CODE)
+    shapes = None if run.phi0.shapes is None else EquilibriumShapes(
+        rest.model, mesh["vertices"], mesh["faces"], {"phi0": run.phi0.shapes, "phi90": run.phi90.shapes},
+        {"phi0": run.phi0.paths, "phi90": run.phi90.paths})
     return Calibration(fits=run.fits, alpha13_max=FIXED_FITS.alpha13_max, equilibria=equilibria,
                        equilibria_units=units, mesh=mesh, parameters=parameters,
-                       provenance=provenance, source=f"calibration N={n}")
+                       provenance=provenance, source=f"calibration N={n}", shapes=shapes)
 
 
 def phi90_zero_force_state(rest, opts, common, branch):

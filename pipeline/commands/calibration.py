@@ -2,13 +2,15 @@
 
     rbcshear calibrate [--vertices N] [--preset fast|standard|precise] [--out FILE.h5] [--shear-modulus MU]
                        [--bending-rigidity KAPPA] [--area S] [--volume V] [--seed K]
-                       [--no-local-area] [--powers NAME=P,P,...] [--json]
+                       [--no-local-area] [--powers NAME=P,P,...] [--export-shapes DIR] [--json]
         → regenerates F1, F2, α12, f2, f3 from the membrane mesh and writes the potentials
           file. JSON keys (interface): ``quarter_turn_zero_force`` {``alpha13``,
           ``energy_J``, ...}, ``fits`` {``F1``, ``F2``, ``alpha12``, ``f2``, ``f3``}, each
           {``coefficients`` (lowest power first, keys "a^k"), ``powers``,
           ``alpha13_range``, ``rms_residual``, ...}, ``file``; also ``vs_fixed_fits``,
-          ``reach``, ``integral_check``, ``timings_s``.
+          ``reach``, ``integral_check``, ``timings_s``; with ``--export-shapes DIR`` also
+          ``shapes`` [{``family``, ``path``, ``pvd``, ``n_states``}], the ParaView series
+          written (:mod:`pipeline.calibration.shapes`).
 
     rbcshear compare [--potentials FILE.h5] [--eta-in X] [--potential F0|Fa]
                      [--shear-rates G1,G2,...] [--tol T] [--out DIR] [--no-figures] [--json]
@@ -97,6 +99,10 @@ def register(subparsers) -> None:
                    help="alpha13 window of the window construction (default -0.11 0.05, near zero force)")
     c.add_argument("--no-transitions", action="store_true",
                    help="skip gamma*_tb, gamma*_tt of each F2 construction (eta_in* = 0.5, F0; ~5 s)")
+    c.add_argument("--export-shapes", metavar="DIR", default=None,
+                   help="also write the equilibria as ParaView series here: one .pvd per protocol path "
+                        "(time = state index; force, alpha13, energies as field data) over one .vtu per "
+                        "state (per-vertex forces, per-triangle strains); made if missing")
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.set_defaults(handler=run_calibrate, printer=print_calibrate)
 
@@ -207,10 +213,12 @@ def run_calibrate(args) -> dict:
 
     powers = _parse_powers(args.powers)
     out = Path(args.out) if args.out else Path("rbcshear-out") / f"calibration_N{_vertices(args)}.h5"
-    from pipeline.outputs import check_output_file
+    from pipeline.outputs import check_output_dir, check_output_file
     if out.exists() and out.is_dir():
         raise ValueError(f"--out {str(out)!r}: is a directory; give a file name such as calibration.h5")
     check_output_file(out, "--out")          # before the mesh work, not after it
+    if args.export_shapes is not None:
+        check_output_dir(args.export_shapes, "--export-shapes")
     names = {"n_vertices": "--vertices", "shear_modulus": "--shear-modulus",
              "bending_rigidity": "--bending-rigidity", "area": "--area", "volume": "--volume"}
     extra = {}
@@ -220,7 +228,8 @@ def run_calibrate(args) -> dict:
         cal = calibrate(args.vertices, args.shear_modulus, args.bending_rigidity, args.area, args.volume,
                         progress=progress_enabled(), preset=args.preset, seed=args.seed, local_area=not args.no_local_area,
                         powers=powers or None, command=_command_line(args, out), phi90_branch=args.phi90_branch,
-                        both_branches=args.both_branches, F2_construction=args.f2, **extra)
+                        both_branches=args.both_branches, F2_construction=args.f2,
+                        keep_shapes=args.export_shapes is not None, **extra)
     except ValueError as exc:
         msg = str(exc)
         for key, flag in names.items():
@@ -238,6 +247,10 @@ def run_calibrate(args) -> dict:
         raise ValueError(msg) from None
     write_potentials(out, cal)
     report = calibration_report(cal, out)
+    if args.export_shapes is not None:
+        from pipeline.calibration.shapes import export_shapes
+
+        report["shapes"] = export_shapes(cal, args.export_shapes)
     if not args.no_transitions:
         from pipeline.calibration.comparison import F2_construction_transitions
 
@@ -283,6 +296,8 @@ def print_calibrate(result: dict) -> None:
           f"({_fmt(ic.get('relative'))} of the path's energy range, path {ic.get('path')})")
     t = result.get("timings_s") or {}
     print("time by stage (s): " + ", ".join(f"{k} {v:.2f}" for k, v in t.items()))
+    for series in result.get("shapes") or []:
+        print(f"ParaView series {series['pvd']} ({series['n_states']} states)")
 
 
 def print_branches(result: dict) -> None:

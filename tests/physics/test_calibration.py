@@ -354,13 +354,17 @@ def test_shipped_file_is_made_by_the_command_and_matches_a_fresh_run(cal):
 
 def test_two_runs_give_the_same_file_contents(cal, tmp_path):
     """Issue 10 item 6: the same arguments give the same fits and equilibria, bit for bit
-    (the payload checksum covers both), and the same parameters but for the timings."""
+    (the payload checksum covers both), and the same parameters but for the timings; also
+    when the second run keeps the shapes for an export (issue 13), which only it holds."""
     from pipeline.calibration.potentials_file import _payload_sha256
 
-    again = calibrate(578, progress=False)
+    again = calibrate(578, progress=False, keep_shapes=True)
     assert _payload_sha256(again.fits, again.equilibria) == _payload_sha256(cal.fits, cal.equilibria)
     strip = lambda p: {k: v for k, v in p["summary"].items() if k != "timings_s"}  # noqa: E731
     assert strip(again.parameters) == strip(cal.parameters)
+    assert cal.shapes is None
+    assert [len(again.shapes.states[f]) for f in ("phi0", "phi90")] == [len(cal.equilibria[f]["alpha13"])
+                                                                         for f in ("phi0", "phi90")]
 
 
 # --- dynamics ---------------------------------------------------------------------------

@@ -66,6 +66,22 @@ def test_calibrate_json_keys_and_file(capsys, tmp_path, monkeypatch):
     assert back.provenance["command"].startswith("rbcshear calibrate --vertices 600")
 
 
+def test_calibrate_keeps_shapes_only_when_asked(capsys, tmp_path, monkeypatch):
+    seen = []
+
+    def fake(*args, **kwargs):
+        seen.append(kwargs["keep_shapes"])
+        return _fake_calibration(*args, **kwargs)
+
+    monkeypatch.setattr("pipeline.calibration.protocol.calibrate", fake)
+    assert _run(["calibrate", "--out", str(tmp_path / "c.h5"), "--no-transitions"], capsys)[0] == 0
+    # a calibration without shapes cannot be exported: one line, exit status 2
+    code, _, err = _run(["calibrate", "--out", str(tmp_path / "d.h5"), "--no-transitions",
+                         "--export-shapes", str(tmp_path / "shapes")], capsys)
+    assert seen == [False, True]
+    assert code == 2 and "keep_shapes" in err and len(err.strip().splitlines()) == 1
+
+
 def test_calibrate_table_output(capsys, tmp_path, monkeypatch):
     monkeypatch.setattr("pipeline.calibration.protocol.calibrate", _fake_calibration)
     code, text, err = _run(["calibrate", "--out", str(tmp_path / "c.h5")], capsys)

@@ -31,6 +31,18 @@ def test_calibrate_out_below_a_file_is_refused_before_the_mesh_work(tmp_path, ca
     assert time.perf_counter() - t0 < 5
 
 
+def test_calibrate_export_shapes_that_is_a_file_is_refused_before_the_mesh_work(tmp_path, capsys, monkeypatch):
+    blocker = tmp_path / "FILE"
+    blocker.write_text("x")
+    called = []
+    monkeypatch.setattr("pipeline.calibration.protocol.calibrate", lambda *a, **k: called.append(k))
+    for target in (blocker, blocker / "below"):
+        code, out, err = _run(["calibrate", "--out", str(tmp_path / "c.h5"), "--export-shapes", str(target)], capsys)
+        assert code == 2 and out == "" and not called
+        assert len(err.strip().splitlines()) == 1 and "--export-shapes" in err and str(blocker) in err
+    assert not (tmp_path / "c.h5").exists()
+
+
 def test_compare_out_that_is_a_file_is_refused_before_the_dynamics(tmp_path, capsys, monkeypatch):
     blocker = tmp_path / "FILE"
     blocker.write_text("x")
