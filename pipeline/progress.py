@@ -20,6 +20,8 @@ class _HiddenBar:
     """What a progress bar that is not shown does: count, and nothing else (without
     importing tqdm, 0.03–0.1 s of a short command's start-up)."""
 
+    disable = True
+
     def __init__(self, total: int, desc: str):
         self.total, self.desc, self.n = total, desc, 0
 

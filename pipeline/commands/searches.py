@@ -1,10 +1,11 @@
 """``rbcshear lock-window``, ``rbcshear transitions`` and ``rbcshear sweep`` (spec 1.4).
 
     rbcshear lock-window --potential {F0,F4,Fa} --axes A1 A2 A3 [--eta-eff X]
-                         --ratio P:Q --bracket LO HI [--tol T] [--no-check] [--json]
+                         --ratio P:Q --bracket LO HI [--tol T] [--check] [--branches] [--json]
         → lower, upper (U_e, absolute tolerance T), width, the branch of each edge
-          (phi_lower, phi_upper: φ of the cycle on the section θ = π/2), coexisting
-          cycles, and the count checks just inside and outside each edge. A progress
+          (phi_lower, phi_upper: φ of the cycle on the section θ = π/2); with --branches
+          the coexisting cycles, with --check the count checks just inside and outside
+          each edge (each costs 10–20× the edge search; null without). A progress
           bar over the search's steps (bracket, edges, branches, checks) on stderr when
           it is a terminal (not with ``rbcshear --quiet``).
 
@@ -102,7 +103,8 @@ def lock_window_handler(args) -> dict:
 
     try:
         window = locking_window(model, ratio, bracket, tol, _map_settings(args),
-                                check=not args.no_check, branches=not args.no_branches,
+                                check=args.check and not args.no_check,
+                                branches=args.branches and not args.no_branches,
                                 progress=None if bar.disable else progress)
     finally:
         bar.close()
@@ -306,10 +308,14 @@ def register(sub) -> None:
                    help="U_e interval holding the window, both ends outside it")
     p.add_argument("--tol", type=finite_float, default=1e-6, help="absolute tolerance in U_e (default 1e-6)")
     p.add_argument("--rtol", type=finite_float, default=None, help="integrator tolerance (default 1e-9)")
+    p.add_argument("--check", action="store_true",
+                   help="also classify() just inside and outside each edge (about 10x the edge search)")
+    p.add_argument("--branches", action="store_true",
+                   help="also locate coexisting cycles inside the window (about 10x the edge search)")
     p.add_argument("--no-check", dest="no_check", action="store_true",
-                   help="skip the count checks just inside/outside each edge")
+                   help="the default since issue 14 (kept so that scripts still run)")
     p.add_argument("--no-branches", dest="no_branches", action="store_true",
-                   help="skip the search for coexisting cycles inside the window")
+                   help="the default since issue 14 (kept so that scripts still run)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=lock_window_handler, printer=print_lock_window)
 

@@ -125,7 +125,19 @@ def test_lock_window_json(capsys):
 
 
 LOCK_WINDOW_1TO1 = ["lock-window", "--potential", "F0", "--axes", "1", "0.25", "1", "--eta-eff", "1",
-                    "--ratio", "1:1", "--bracket", "0.775", "0.795", "--tol", "1e-4", "--json"]
+                    "--ratio", "1:1", "--bracket", "0.775", "0.795", "--tol", "1e-4", "--json",
+                    "--check", "--branches"]
+
+
+def test_lock_window_checks_and_branches_are_opt_in(capsys):
+    """Issue 14: on its defaults lock-window answers the question asked, the edges, with
+    the same numbers; the checks and coexisting cycles only when asked, their keys null."""
+    code, out, _ = _run(capsys, LOCK_WINDOW_1TO1)
+    full = json.loads(out)
+    code, out, _ = _run(capsys, [a for a in LOCK_WINDOW_1TO1 if a not in ("--check", "--branches")])
+    quick = json.loads(out)
+    assert code == 0 and (quick["lower"], quick["upper"]) == (full["lower"], full["upper"])
+    assert set(quick) == set(full) and full["checks"] and not quick["checks"]
 
 
 def test_lock_window_progress_only_on_a_terminal_and_never_on_stdout(capsys, monkeypatch):
