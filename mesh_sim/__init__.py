@@ -13,7 +13,8 @@ Public API (submodules are imported on first use):
 - rest_state:  build_rest_state, rest_state_from_mesh, RestState
 - constraints: PatchForce, PullingForce, SeparationRestraint, CentroidOnAxis,
                CentroidAtPoint, CentroidOnPlane, MidpointOnPlane, ConstraintSet, centroid
-- minimize:    minimize, MinimizationResult, Objective
+- minimize:    minimize, MinimizationResult, Objective (method "lbfgs", the compiled L-BFGS
+               of mesh_sim.lbfgs, or "scipy", scipy's L-BFGS-B)
 - stretch:     stretch_force_control, stretch_displacement_control, end_patches,
                measure_state, shape_measures, StretchCurve
 - validation:  mills_datasets, run_mills_validation, compare_with_mills,

@@ -383,6 +383,11 @@ class ConstraintSet:
                           np.zeros(len(self.items)))
         return self._compiled
 
+    def has_python_terms(self):
+        """Whether :meth:`energy_gradient` adds terms beyond the compiled kernel's table (a
+        subclass that overrides it; the compiled minimizer then hands the set to scipy)."""
+        return type(self).energy_gradient is not ConstraintSet.energy_gradient
+
     def energy_gradient(self, x, grad_out):
         """Total restraint energy (pN·μm); adds its gradient (pN) into grad_out (N,3)."""
         if not self.items:

@@ -2,7 +2,8 @@
 
 The objective is the membrane energy (:class:`~mesh_sim.energy.EnergyModel`, five terms)
 plus the restraints and work terms of a :class:`~mesh_sim.constraints.ConstraintSet`,
-minimized with scipy's L-BFGS-B. Convergence is stated in pN: the largest residual force
+minimized by the compiled L-BFGS of :mod:`mesh_sim.lbfgs` (default, ``method="lbfgs"``)
+or by scipy's L-BFGS-B (``method="scipy"``). Convergence is stated in pN: the largest residual force
 on any vertex, |∂E_total/∂x_i|, must be below ``force_tol_pN``. The minimizer's own
 flag is never trusted alone: after it stops we recompute the largest residual force,
 the smallest triangle angle and the number of folded edges (adjacent triangles whose
@@ -13,61 +14,30 @@ sharper than ``sharp_angle_deg`` (default 90°) but not folded are counted and n
 """
 from __future__ import annotations
 
-import contextlib
-import ctypes
 import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import minimize as _scipy_minimize
+from threadpoolctl import threadpool_limits
 
 from .constraints import ConstraintSet
+from .lbfgs import CONVERGED, STATUS_MESSAGES, mesh_lbfgs
 from .mesh import dihedral_fold_count, edge_face_adjacency, triangle_angles_deg
 
-_BLAS_THREAD_CONTROLS = None
-
-
-def _blas_thread_controls():
-    """(get, set) pairs of the OpenBLAS libraries loaded by numpy/scipy (empty if none)."""
-    global _BLAS_THREAD_CONTROLS
-    if _BLAS_THREAD_CONTROLS is None:
-        controls = []
-        try:
-            with open("/proc/self/maps") as fh:
-                paths = sorted({ln.split()[-1] for ln in fh
-                                if "openblas" in ln.lower() and ln.split()[-1].startswith("/")})
-        except OSError:
-            paths = []
-        for path in paths:
-            try:
-                lib = ctypes.CDLL(path)
-            except OSError:
-                continue
-            for suffix in ("", "64_"):
-                for prefix in ("scipy_openblas", "openblas"):
-                    get = getattr(lib, f"{prefix}_get_num_threads{suffix}", None)
-                    put = getattr(lib, f"{prefix}_set_num_threads{suffix}", None)
-                    if get is not None and put is not None:
-                        controls.append((get, put))
-                        break
-        _BLAS_THREAD_CONTROLS = controls
-    return _BLAS_THREAD_CONTROLS
-
-
-@contextlib.contextmanager
-def single_threaded_blas():
-    """Run L-BFGS-B's many tiny BLAS calls on one thread (threads only spin on a busy
-    2-core machine; measured: same wall time, half the CPU time); restores the setting."""
-    controls = _blas_thread_controls()
-    saved = [get() for get, _ in controls]
-    try:
-        for _, put in controls:
-            put(1)
-        yield
-    finally:
-        for (_, put), n in zip(controls, saved):
-            put(int(n))
+#: the minimizers of :func:`minimize`: the compiled L-BFGS of :mod:`mesh_sim.lbfgs`
+#: (default) and scipy's L-BFGS-B
+METHODS = ("lbfgs", "scipy")
+DEFAULT_METHOD = "lbfgs"
+#: (s, y) pairs kept by each method when ``history`` is not given. The compiled two-loop
+#: recursion costs little per pair, and 40 pairs take a third fewer evaluations than 20
+#: over a calibration; L-BFGS-B's setulb at maxcor 40 costs more than it saves
+#: (N = 578 calibration, same run: compiled 10.3 s at 20, 8.3 s at 40; scipy 24 s at 20,
+#: 30 s at 40)
+DEFAULT_HISTORY = {"lbfgs": 40, "scipy": 20}
+#: line-search evaluations per iteration before it counts as failed (both methods)
+MAX_LINE_SEARCH = 40
 
 
 DEFAULT_FORCE_TOL_PN = 1e-3
@@ -157,24 +127,44 @@ def mesh_checks(x, faces, adjacency=None, fold_angle_deg=DEFAULT_FOLD_ANGLE_DEG,
     return float(ang.min()), n_fold, largest, n_sharp
 
 
-def minimize(model, x0, constraints=None, force_tol_pN=DEFAULT_FORCE_TOL_PN, max_evaluations=20000,
-             history=20, max_restarts=4, min_angle_deg=DEFAULT_MIN_ANGLE_DEG,
-             fold_angle_deg=DEFAULT_FOLD_ANGLE_DEG, sharp_angle_deg=DEFAULT_SHARP_ANGLE_DEG,
-             adjacency=None):
-    """Minimize model energy + constraints from x0 (N,3) μm with L-BFGS-B.
+def check_method(method):
+    """``method`` if it is one of :data:`METHODS`, else a ValueError naming it."""
+    if method not in METHODS:
+        raise ValueError(f"method={method!r}: accepted {', '.join(METHODS)}")
+    return method
 
-    Stops when the largest residual force per vertex is ≤ force_tol_pN (pN), or after
-    max_evaluations energy evaluations. When L-BFGS-B stops early (line-search failure,
-    stagnation) with the force criterion unmet, it is restarted from its last point with a
-    fresh memory, at most max_restarts times. The result is flagged converged only if the
-    force criterion holds, no edge is folded (dihedral > fold_angle_deg) and the smallest
-    triangle angle is ≥ min_angle_deg; ``status`` says which check failed.
-    """
-    if not (force_tol_pN > 0 and math.isfinite(force_tol_pN)):
-        raise ValueError(f"force_tol_pN={force_tol_pN}: must be a finite number > 0")
-    t_start = time.perf_counter()
-    objective = Objective(model, constraints)
-    x = np.ascontiguousarray(x0, dtype=np.float64).reshape(-1).copy()
+
+def compiled_objective_data(model, constraints):
+    """The ``data`` tuple of :func:`mesh_sim.lbfgs.mesh_objective` for an EnergyModel and a
+    ConstraintSet (compiled here), or None when the constraint set evaluates terms of its
+    own in Python (``has_python_terms()``: the global holds of :mod:`mesh_sim.phase_grid`,
+    NumPy code with complex arithmetic): those are minimized with scipy."""
+    if constraints.has_python_terms():
+        return None
+    index, start, kinds, pairs, params, energies = constraints.compile(model.n_vertices)
+    k1, kappa, k_local, k_area, k_volume = model._moduli()
+    moduli = np.array([k1, model.k2, kappa, k_local, model.area_target, k_area,
+                       model.volume_target, k_volume, model.obtuse_band], dtype=np.float64)
+    n = model.n_vertices
+    return (model.faces, model.edges, model.r0, model.area0, moduli, index, start, kinds, pairs,
+            params, np.zeros(5), np.zeros((n, 3)), np.zeros(n), np.zeros((n, 4)), energies)
+
+
+def _run_compiled(data, x, force_tol_pN, max_evaluations, history, max_restarts):
+    """The compiled L-BFGS from x (3N,) (overwritten with the result): (evaluations,
+    iterations, restarts, message)."""
+    status, _, n_eval, n_iter, restarts = mesh_lbfgs(
+        x, data, float(force_tol_pN), 3, int(max_evaluations), int(history), int(max_restarts),
+        MAX_LINE_SEARCH)
+    message = STATUS_MESSAGES[status]
+    if status != CONVERGED and not np.all(np.isfinite(x)):
+        message += " (non-finite coordinates)"
+    return n_eval, n_iter, restarts, message
+
+
+def _run_scipy(objective, x, force_tol_pN, max_evaluations, history, max_restarts):
+    """scipy's L-BFGS-B from x (3N,), restarted from its last point with a fresh memory when
+    it stops early with the force criterion unmet: (x, iterations, restarts, message)."""
     # measure energies from the start value: L-BFGS-B's relative-reduction test and its
     # line search then work on O(change) numbers, not on a large constant (−f·d)
     objective.energy_offset = objective(x)[0]
@@ -189,10 +179,12 @@ def minimize(model, x0, constraints=None, force_tol_pN=DEFAULT_FORCE_TOL_PN, max
         if budget <= 0:
             message = "evaluation budget exhausted"
             break
-        with single_threaded_blas():
+        # L-BFGS-B's many tiny BLAS calls on one thread: threads only spin on a busy 2-core
+        # machine (measured: same wall time, half the CPU time)
+        with threadpool_limits(1, user_api="blas"):
             res = _scipy_minimize(objective, x, jac=True, method="L-BFGS-B",
                                   options=dict(maxcor=history, ftol=0.0, gtol=pgtol, maxiter=budget,
-                                               maxfun=budget, maxls=40))
+                                               maxfun=budget, maxls=MAX_LINE_SEARCH))
         x = res.x
         n_iter += int(res.nit)
         message = str(res.message)
@@ -202,13 +194,49 @@ def minimize(model, x0, constraints=None, force_tol_pN=DEFAULT_FORCE_TOL_PN, max
         if restarts >= max_restarts:
             break
         restarts += 1
+    objective.energy_offset = 0.0
+    return x, n_iter, restarts, message
+
+
+def minimize(model, x0, constraints=None, force_tol_pN=DEFAULT_FORCE_TOL_PN, max_evaluations=20000,
+             history=None, max_restarts=4, min_angle_deg=DEFAULT_MIN_ANGLE_DEG,
+             fold_angle_deg=DEFAULT_FOLD_ANGLE_DEG, sharp_angle_deg=DEFAULT_SHARP_ANGLE_DEG,
+             adjacency=None, method=DEFAULT_METHOD):
+    """Minimize model energy + constraints from x0 (N,3) μm.
+
+    method: ``"lbfgs"`` (default) the compiled L-BFGS of :mod:`mesh_sim.lbfgs`, whose
+    whole iteration (energy and gradient included) runs in numba, or ``"scipy"`` scipy's
+    L-BFGS-B (the constraint sets that add Python terms of their own always use scipy;
+    ``extra['method']`` says which ran). Both keep ``history`` (s, y) pairs (default
+    :data:`DEFAULT_HISTORY` of the method that runs) and stop when the
+    largest residual force per vertex is ≤ force_tol_pN (pN), or after max_evaluations
+    energy evaluations. When the minimizer stalls (line-search failure, an iteration
+    without decrease) with the force criterion unmet, it restarts from its last point with
+    a fresh memory, at most max_restarts times. The result is flagged converged only if
+    the force criterion holds, no edge is folded (dihedral > fold_angle_deg) and the
+    smallest triangle angle is ≥ min_angle_deg; ``status`` says which check failed.
+    """
+    if not (force_tol_pN > 0 and math.isfinite(force_tol_pN)):
+        raise ValueError(f"force_tol_pN={force_tol_pN}: must be a finite number > 0")
+    check_method(method)
+    t_start = time.perf_counter()
+    objective = Objective(model, constraints)
+    x = np.ascontiguousarray(x0, dtype=np.float64).reshape(-1).copy()
+    data = compiled_objective_data(model, objective.constraints) if method == "lbfgs" else None
+    if history is None:
+        history = DEFAULT_HISTORY["lbfgs" if data is not None else "scipy"]
+    if data is not None:
+        n_eval, n_iter, restarts, message = _run_compiled(data, x, force_tol_pN, max_evaluations,
+                                                          history, max_restarts)
+    else:
+        x, n_iter, restarts, message = _run_scipy(objective, x, force_tol_pN, max_evaluations,
+                                                  history, max_restarts)
+        n_eval = objective.n_evaluations
     xr = x.reshape(-1, 3)
     forces = objective.residual_forces(xr)
     fmax = float(forces.max())
     frms = float(np.sqrt(np.mean(forces ** 2)))
     energy, _ = objective(x)
-    energy += objective.energy_offset
-    objective.n_evaluations -= 1
     if adjacency is None:
         adjacency = edge_face_adjacency(model.faces)
     amin, n_fold, largest, n_sharp = mesh_checks(xr, model.faces, adjacency, fold_angle_deg,
@@ -228,6 +256,7 @@ def minimize(model, x0, constraints=None, force_tol_pN=DEFAULT_FORCE_TOL_PN, max
     return MinimizationResult(
         x=xr.copy(), converged=converged, status=status, max_residual_force_pN=fmax,
         rms_residual_force_pN=frms, force_tol_pN=force_tol_pN, energy_total_pNum=float(energy),
-        n_evaluations=objective.n_evaluations, n_iterations=n_iter, n_restarts=restarts,
+        n_evaluations=int(n_eval), n_iterations=n_iter, n_restarts=restarts,
         min_angle_deg=amin, n_folded_edges=n_fold, largest_dihedral_deg=largest, n_sharp_edges=n_sharp,
-        optimizer_message=message, wall_time_s=time.perf_counter() - t_start, folded=folded)
+        optimizer_message=message, wall_time_s=time.perf_counter() - t_start, folded=folded,
+        extra={"method": "lbfgs" if data is not None else "scipy"})

@@ -274,6 +274,10 @@ class HeldConstraintSet(ConstraintSet):
         S = np.sum(self._w * np.exp(1j * dpsi))
         return float(np.angle(S)), y, dpsi, S
 
+    def has_python_terms(self):
+        """The global holds are NumPy terms: with either on, the minimizer is scipy's."""
+        return self.orientation_stiffness > 0.0 or self.phase_stiffness > 0.0
+
     def energy_gradient(self, x, grad_out):
         """Restraint energy (pN·μm); adds its gradient (pN) into grad_out (N,3)."""
         e = super().energy_gradient(x, grad_out) if self.items else 0.0

@@ -16,7 +16,7 @@ import numpy as np
 from .energy import EnergyModel
 from .mesh import (TARGET_AREA_UM2, TARGET_VOLUME_UM3, TriangleMesh, biconcave_mesh,
                    edge_face_adjacency, extents, quality_report, scaled_to_area)
-from .minimize import DEFAULT_FORCE_TOL_PN, minimize
+from .minimize import DEFAULT_FORCE_TOL_PN, DEFAULT_METHOD, minimize
 
 
 @dataclass
@@ -81,16 +81,17 @@ class RestState:
 
 
 def relax_rest_shape(x_start, faces, area_target, volume_target, n_relaxations=2,
-                     force_tol_pN=DEFAULT_FORCE_TOL_PN, **model_params):
+                     force_tol_pN=DEFAULT_FORCE_TOL_PN, method=DEFAULT_METHOD, **model_params):
     """Relax x_start (N,3) μm to the targets, resetting the reference to the relaxed shape
-    between rounds (spec 2.1). Returns (x_rest, model, [summary per round])."""
+    between rounds (spec 2.1); method: the minimizer (:data:`mesh_sim.minimize.METHODS`).
+    Returns (x_rest, model, [summary per round])."""
     x = np.ascontiguousarray(x_start, dtype=np.float64)
     summaries = []
     model = None
     adjacency = edge_face_adjacency(faces)
     for _ in range(max(1, int(n_relaxations))):
         model = EnergyModel.from_reference(x, faces, area_target, volume_target, **model_params)
-        res = minimize(model, x, force_tol_pN=force_tol_pN, adjacency=adjacency)
+        res = minimize(model, x, force_tol_pN=force_tol_pN, adjacency=adjacency, method=method)
         summaries.append(res.summary())
         x = res.x
     return x, model, summaries
@@ -98,15 +99,16 @@ def relax_rest_shape(x_start, faces, area_target, volume_target, n_relaxations=2
 
 def build_rest_state(n_vertices=578, seed=0, area_target=TARGET_AREA_UM2,
                      volume_target=TARGET_VOLUME_UM3, n_relaxations=2,
-                     force_tol_pN=DEFAULT_FORCE_TOL_PN, smoothing_steps=None, **model_params):
+                     force_tol_pN=DEFAULT_FORCE_TOL_PN, smoothing_steps=None, method=DEFAULT_METHOD,
+                     **model_params):
     """The default RBC rest state (spec 2.1): Evans–Fung mesh with n_vertices vertices,
     scaled to area_target (μm²), relaxed to volume_target (μm³) with r0 from the relaxed
-    shape. model_params go to :class:`EnergyModel` (mu, kappa, k_local, local_area,
+    shape, by the minimizer ``method`` (:data:`mesh_sim.minimize.METHODS`). model_params go to :class:`EnergyModel` (mu, kappa, k_local, local_area,
     k_area, k_volume)."""
     mesh = scaled_to_area(biconcave_mesh(n_vertices, seed=seed, smoothing_steps=smoothing_steps),
                           area_target)
     x, model, summaries = relax_rest_shape(mesh.vertices, mesh.faces, area_target, volume_target,
-                                           n_relaxations, force_tol_pN, **model_params)
+                                           n_relaxations, force_tol_pN, method, **model_params)
     # centre and symmetric placement: centroid at the origin
     x = x - x.mean(axis=0)
     return RestState(x, model, summaries, dict(n_vertices=int(n_vertices), seed=seed,
@@ -115,7 +117,8 @@ def build_rest_state(n_vertices=578, seed=0, area_target=TARGET_AREA_UM2,
 
 
 def rest_state_from_mesh(mesh, area_target=None, volume_target=None, relax=False,
-                         n_relaxations=2, force_tol_pN=DEFAULT_FORCE_TOL_PN, **model_params):
+                         n_relaxations=2, force_tol_pN=DEFAULT_FORCE_TOL_PN, method=DEFAULT_METHOD,
+                         **model_params):
     """A user's mesh as the rest state. By default it is taken as given (its own area and
     volume are the targets, its edges the reference); relax=True relaxes it to the
     targets like :func:`build_rest_state`."""
@@ -126,7 +129,7 @@ def rest_state_from_mesh(mesh, area_target=None, volume_target=None, relax=False
         volume_target = mesh.volume()
     if relax:
         x, model, summaries = relax_rest_shape(x, mesh.faces, area_target, volume_target,
-                                               n_relaxations, force_tol_pN, **model_params)
+                                               n_relaxations, force_tol_pN, method, **model_params)
     else:
         model = EnergyModel.from_reference(x, mesh.faces, area_target, volume_target, **model_params)
         summaries = []

@@ -18,7 +18,7 @@ from mesh_sim.presets import preset as preset_values
 from pipeline.calibration.polynomial import DEFAULT_POWERS
 
 __all__ = ["PN_UM_TO_J", "FAMILIES", "PHI90_BRANCHES", "ZERO_FORCE_TOL_PN",
-           "F2_CONSTRUCTIONS", "MODE_CODES", "THIN_AXIS_CODES", "DEFAULT_OPTIONS",
+           "F2_CONSTRUCTIONS", "MINIMIZERS", "MODE_CODES", "THIN_AXIS_CODES", "DEFAULT_OPTIONS",
            "COLUMN_UNITS", "CALIBRATION_CODE", "calibration_code_files",
            "calibration_code_sha256", "energy_unit_pNum", "check_number", "checked_options",
            "options_from", "preset_arguments", "preset_record"]
@@ -35,6 +35,9 @@ ZERO_FORCE_TOL_PN = 0.2
 #: zero-force quarter-turn state (the default, see :func:`~pipeline.calibration.fits.tangent_F2`), ``window`` the
 #: least-squares line over ``F2_window``, ``full`` over every π/2 state
 F2_CONSTRUCTIONS = ("tangent", "window", "full")
+#: the mesh minimizers (mesh_sim.minimize.METHODS; not imported here: no SciPy): the
+#: compiled L-BFGS (the default) and scipy's L-BFGS-B
+MINIMIZERS = ("lbfgs", "scipy")
 MODE_CODES = {"force": 0, "displacement": 1}
 THIN_AXIS_CODES = {"x2": 0, "round": 1, "x1": 2, "tilted": 3}
 
@@ -52,6 +55,7 @@ DEFAULT_OPTIONS = dict(
     both_branches=False,
     mirror_softening=True,
     force_tol_pN=1e-3,
+    minimizer="lbfgs",
     round_anisotropy=0.1,
     phi0_forces_pN=(0.0, 1.0, 2.5, 5.0, 7.5, 10.0, 15.0, 20.0, 25.0, 30.0, 40.0, 50.0, 60.0, 70.0,
                     80.0, 100.0, 120.0, 140.0, 160.0, 180.0),
@@ -103,8 +107,8 @@ COLUMN_UNITS = {
 #: a calibration runs (not the Mills validation, the NumPy reference energy or the φ-grid
 #: study) and the calibration's own modules. Its hash goes into every potentials file's
 #: provenance (``code_sha256``); a test refuses a shipped file made by other code.
-CALIBRATION_CODE = tuple(f"mesh_sim/{m}.py" for m in ("constraints", "energy", "mesh", "minimize",
-                                                      "presets", "quarter_turn", "rest_state", "stretch")) + \
+CALIBRATION_CODE = tuple(f"mesh_sim/{m}.py" for m in ("constraints", "energy", "lbfgs", "mesh",
+                                                      "minimize", "presets", "quarter_turn", "rest_state", "stretch")) + \
     tuple(f"pipeline/calibration/{m}.py" for m in ("options", "analysis", "polynomial", "fits", "protocol")) + \
     ("reduced_model/shape_factors.py",)
 
@@ -192,6 +196,8 @@ def checked_options(options):
     check_number("phi90_max_alpha13", opts["phi90_max_alpha13"], -0.5, 1.0)
     if opts["F2_construction"] not in F2_CONSTRUCTIONS:
         raise ValueError(f"F2_construction={opts['F2_construction']!r}: accepted {', '.join(F2_CONSTRUCTIONS)}")
+    if opts["minimizer"] not in MINIMIZERS:
+        raise ValueError(f"minimizer={opts['minimizer']!r}: accepted {', '.join(MINIMIZERS)}")
     if opts["phi90_branch"] not in PHI90_BRANCHES:
         raise ValueError(f"phi90_branch={opts['phi90_branch']!r}: accepted {', '.join(PHI90_BRANCHES)}")
     if opts["mirror_stiffness"] is not None:

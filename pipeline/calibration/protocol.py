@@ -278,7 +278,8 @@ def _checked_run(n_vertices, shear_modulus, bending_rigidity, area, volume, pres
     if opts["k_local"] is not None:
         model_params["k_local"] = check_number("k_local", opts["k_local"], 0.0, unit="pN/um")
     common = dict(contact_diameter_um=opts["contact_diameter_um"], tracer_stiffness=opts["tracer_stiffness"],
-                  force_tol_pN=opts["force_tol_pN"], round_anisotropy=opts["round_anisotropy"])
+                  force_tol_pN=opts["force_tol_pN"], round_anisotropy=opts["round_anisotropy"],
+                  method=opts["minimizer"])
     return _Run(n=n, mu=mu, kappa=kappa, S=S, V=V, R0=R0, v_max=v_max, opts=opts, unit=energy_unit_pNum(mu, S),
                 preset=preset, given=given, model_params=model_params, common=common)
 
@@ -287,7 +288,8 @@ def _rest_state(run):
     """Stage ``rest_state``: the relaxed rest state and its free energy (pN·μm)."""
     run.rest = build_rest_state(run.n, seed=int(run.opts["seed"]), area_target=run.S, volume_target=run.V,
                                 n_relaxations=int(run.opts["n_relaxations"]),
-                                force_tol_pN=float(run.opts["force_tol_pN"]), **run.model_params)
+                                force_tol_pN=float(run.opts["force_tol_pN"]), method=run.opts["minimizer"],
+                                **run.model_params)
     run.F_rest = run.rest.model.terms(run.rest.vertices)["free_energy"]
 
 

@@ -51,6 +51,7 @@ FUNCTIONS = ("F1", "F2", "alpha12", "f2", "f3")
 PHI90_BRANCHES = ("symmetric", "free")             # pipeline.calibration.options.PHI90_BRANCHES (fast CLI start)
 F2_CONSTRUCTIONS = ("tangent", "window", "full")   # pipeline.calibration.options.F2_CONSTRUCTIONS
 MESH_PRESETS = ("fast", "standard", "precise")   # mesh_sim.presets.PRESET_NAMES (not imported here: fast CLI start)
+MINIMIZERS = ("lbfgs", "scipy")                  # pipeline.calibration.options.MINIMIZERS (fast CLI start)
 LABELS = {"F1": r"$F_1^*$ ($\mu R_0^2$)", "F2": r"$F_2^*$ ($\mu R_0^2$)", "alpha12": r"$\alpha_{12}$",
           "f2": r"$f_2$", "f3": r"$f_3$"}
 
@@ -95,6 +96,9 @@ def register(subparsers) -> None:
                         "(default), window = least squares over --f2-window, full = over every pi/2 state")
     c.add_argument("--f2-window", nargs=2, type=finite_float, default=None, metavar=("LO", "HI"),
                    help="alpha13 window of the window construction (default -0.11 0.05, near zero force)")
+    c.add_argument("--minimizer", choices=MINIMIZERS, default="lbfgs",
+                   help="mesh minimizer: lbfgs = the compiled L-BFGS (default), scipy = scipy's L-BFGS-B "
+                        "(docs/calibration.md)")
     c.add_argument("--no-transitions", action="store_true",
                    help="skip gamma*_tb, gamma*_tt of each F2 construction (eta_in* = 0.5, F0; ~5 s)")
     c.add_argument("--json", action="store_true", help="print one JSON object")
@@ -161,6 +165,8 @@ def _command_line(args, out):
         parts.append("--both-branches")
     if args.preset:
         parts += ["--preset", args.preset]
+    if args.minimizer != "lbfgs":
+        parts += ["--minimizer", args.minimizer]
     return " ".join(parts)
 
 
@@ -220,7 +226,8 @@ def run_calibrate(args) -> dict:
         cal = calibrate(args.vertices, args.shear_modulus, args.bending_rigidity, args.area, args.volume,
                         progress=progress_enabled(), preset=args.preset, seed=args.seed, local_area=not args.no_local_area,
                         powers=powers or None, command=_command_line(args, out), phi90_branch=args.phi90_branch,
-                        both_branches=args.both_branches, F2_construction=args.f2, **extra)
+                        both_branches=args.both_branches, F2_construction=args.f2,
+                        minimizer=args.minimizer, **extra)
     except ValueError as exc:
         msg = str(exc)
         for key, flag in names.items():
@@ -233,6 +240,8 @@ def run_calibrate(args) -> dict:
             msg = "--powers " + msg
         if msg.startswith("preset="):
             msg = "--preset " + msg[len("preset="):]
+        if msg.startswith("minimizer="):
+            msg = "--minimizer " + msg[len("minimizer="):]
         if msg.startswith("F2_window="):
             msg = "--f2-window " + msg[len("F2_window="):]
         raise ValueError(msg) from None

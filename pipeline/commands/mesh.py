@@ -51,6 +51,9 @@ def _add_model_arguments(parser):
                         help="local area modulus k_d in pN/um (default = shear modulus)")
     parser.add_argument("--no-local-area", action="store_true",
                         help="switch the local per-triangle area term off")
+    parser.add_argument("--minimizer", choices=("lbfgs", "scipy"), default="lbfgs",
+                        help="energy minimizer: lbfgs = the compiled L-BFGS (default), scipy = scipy's "
+                             "L-BFGS-B (docs/mesh.md)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -144,7 +147,7 @@ def _rest_state(args, relax=True):
             mesh = read_mesh(args.mesh_file)
         except ValueError as exc:
             raise ValueError(str(exc).replace("mesh file ", "--mesh-file ", 1)) from None
-        return rest_state_from_mesh(mesh, **params)
+        return rest_state_from_mesh(mesh, method=args.minimizer, **params)
     n = args.vertices
     if n < MIN_VERTICES or n > MAX_VERTICES:
         raise ValueError(f"--vertices {n}: must be an integer between {MIN_VERTICES} and {MAX_VERTICES}")
@@ -156,7 +159,7 @@ def _rest_state(args, relax=True):
         m = scaled_to_area(biconcave_mesh(n, seed=args.seed))
         model = EnergyModel.from_reference(m.vertices, m.faces, 135.0, 94.0, **params)
         return RestState(m.vertices, model, [], dict(n_vertices=n, seed=args.seed, relaxed=False))
-    return build_rest_state(n, seed=args.seed, **params)
+    return build_rest_state(n, seed=args.seed, method=args.minimizer, **params)
 
 
 def triangle_data(x, faces, x_rest=None) -> dict:
@@ -330,7 +333,8 @@ def _stretch_curve(args, rest, mode: str, values: list):
             bar.set_postfix(force=f"{rec['force_pN']:.1f} pN", L1=f"{rec['L1_um']:.2f}")
 
     common = dict(contact_diameter_um=args.contact_diameter, patch_fraction=args.patch_fraction,
-                  hold_on_axis=not args.free_axis, force_tol_pN=args.force_tol, progress=progress)
+                  hold_on_axis=not args.free_axis, force_tol_pN=args.force_tol, progress=progress,
+                  method=args.minimizer)
 
     try:
         if mode == "force":

@@ -242,3 +242,29 @@ def test_bad_branch_and_F2_choices_are_one_line_errors(capsys, tmp_path, argv, f
         code, text, err = exc.code, out.out, out.err
     assert code == 2 and text == ""
     assert len(err.strip().splitlines()) == 1 and flag in err, err
+
+
+@pytest.mark.parametrize("argv, expected", [([], "lbfgs"), (["--minimizer", "scipy"], "scipy")])
+def test_minimizer_flag_reaches_calibrate(capsys, tmp_path, monkeypatch, argv, expected):
+    """--minimizer (issue 14.1) is passed on as the calibration option ``minimizer`` and a
+    non-default one is recorded in the provenance's command line."""
+    seen = {}
+
+    def fake(*args, **kwargs):
+        seen.update(kwargs)
+        return _fake_calibration(*args, **kwargs)
+
+    monkeypatch.setattr("pipeline.calibration.protocol.calibrate", fake)
+    out = tmp_path / "m.h5"
+    code, text, err = _run(["calibrate", "--out", str(out), "--no-transitions", "--json", *argv], capsys)
+    assert code == 0, err
+    assert seen["minimizer"] == expected
+    assert ("--minimizer scipy" in read_potentials(out).provenance["command"]) == (expected == "scipy")
+
+
+def test_minimizer_option_is_checked():
+    from pipeline.calibration.options import checked_options
+
+    assert checked_options({})["minimizer"] == "lbfgs"
+    with pytest.raises(ValueError, match="minimizer='newton': accepted lbfgs, scipy"):
+        checked_options({"minimizer": "newton"})

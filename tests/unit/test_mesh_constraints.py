@@ -110,15 +110,17 @@ def test_minimizer_reports_non_convergence():
     assert res.max_residual_force_pN > res.force_tol_pN
 
 
-def test_minimizer_flags_a_folded_start_that_it_cannot_repair():
+@pytest.mark.parametrize("method, evaluations", [("lbfgs", 6), ("scipy", 5)])
+def test_minimizer_flags_a_folded_start_that_it_cannot_repair(method, evaluations):
     """A mesh with a triangle turned inside out is reported as folded, even if its
-    gradient happened to be small."""
+    gradient happened to be small. (Both minimizers stop at the same iterate: the compiled
+    L-BFGS takes L-BFGS-B's steps, and L-BFGS-B overruns its budget by one evaluation.)"""
     s = sphere_mesh(300, radius=3.0)
     model = EnergyModel.from_reference(s.vertices, s.faces)
     x = s.vertices.copy()
     v = s.faces[0, 0]
     x[v] = -0.2 * x[v]  # pull one vertex through the centre: its triangles invert
-    res = minimize(model, x, max_evaluations=5)
+    res = minimize(model, x, max_evaluations=evaluations, method=method)
     assert not res.converged
     assert res.folded and res.n_folded_edges > 0
     assert "folded" in res.status
