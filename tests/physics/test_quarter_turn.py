@@ -224,9 +224,12 @@ def test_free_branch_relaxes_into_a_cup_and_says_so(rest, zero_path, free_zero):
     """Held by the tracer centroids alone the quarter turn pushes one face through the
     other (spec 2.4): the face patches end on the same side of the body, its section looks
     round by second moments (so the shape checks pass it) — only the up-down asymmetry
-    names it a cup. Its energy (≈ 0.09 μR0²) lies well below the symmetric branch's."""
+    names it a cup. Its energy (≈ 0.09 μR0²) lies well below the symmetric branch's. Which
+    face goes through is a broken mirror symmetry (x2 → −x2 maps one cup on the other, next
+    test), decided by the minimizer's path: L-BFGS-B's gave +0.27, the compiled L-BFGS's
+    −0.27; so the size of the asymmetry is asserted, as is_cup does."""
     free, z = free_zero
-    assert z.ok and z.checks["cup"] and z.checks["asymmetry"] > 3 * CUP_THRESHOLD
+    assert z.ok and z.checks["cup"] and abs(z.checks["asymmetry"]) > 3 * CUP_THRESHOLD
     assert z.checks["thin_axis_class"] == "round"
     fa, fb = free.faces
     c = z.x[:, 1].mean()
