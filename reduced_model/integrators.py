@@ -10,8 +10,8 @@ Methods (``METHOD_*``):
 - ``rk4``: classical fixed-step Runge–Kutta, order 4;
 - ``dopri5``: Dormand–Prince 5(4), adaptive, FSAL;
 - ``dop853``: Dormand–Prince 8(5,3), adaptive (the tableau and error norm of Hairer's
-  DOP853, taken from SciPy's tables so that both sides of a comparison use the same
-  coefficients);
+  DOP853; the tableaus are SciPy's, vendored in :mod:`reduced_model.tableaus`, so that both
+  sides of a comparison use the same coefficients);
 - ``rosenbrock``: Kaps–Rentrop/Shampine 4(3) linearly implicit (L-stable enough for the
   stiff α13 equation at small γ̇*; finite-difference Jacobian of the 3×3 system).
 
@@ -34,9 +34,7 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-from scipy.integrate._ivp import dop853_coefficients as _dop853
-from scipy.integrate._ivp.rk import RK45 as _RK45
-
+from reduced_model import tableaus as _tab
 from reduced_model.rhs import rhs, rhs_into
 
 METHOD_RK4 = 0
@@ -66,20 +64,20 @@ def _explicit_tableaus():
     c[0, :4] = (0.0, 0.5, 0.5, 1.0)
     stages[0] = 4
     # Dormand–Prince 5(4): error weights act on the 7 stages incl. the FSAL one
-    s = _RK45.n_stages
-    a[1, :s, :s - 1] = _RK45.A
-    b[1, :s] = _RK45.B
-    c[1, :s] = _RK45.C
-    e5[1, :s + 1] = _RK45.E
+    s = _tab.DP54_N_STAGES
+    a[1, :s, :s - 1] = _tab.DP54_A
+    b[1, :s] = _tab.DP54_B
+    c[1, :s] = _tab.DP54_C
+    e5[1, :s + 1] = _tab.DP54_E
     stages[1] = s
-    err_order[1] = _RK45.error_estimator_order
+    err_order[1] = _tab.DP54_ERROR_ORDER
     # DOP853
-    s = _dop853.N_STAGES
-    a[2, :s, :s] = _dop853.A[:s, :s]
-    b[2, :s] = _dop853.B
-    c[2, :s] = _dop853.C[:s]
-    e5[2, :s + 1] = _dop853.E5
-    e3[2, :s + 1] = _dop853.E3
+    s = _tab.DOP853_N_STAGES
+    a[2, :s, :s] = _tab.DOP853_A[:s, :s]
+    b[2, :s] = _tab.DOP853_B
+    c[2, :s] = _tab.DOP853_C[:s]
+    e5[2, :s + 1] = _tab.DOP853_E5
+    e3[2, :s + 1] = _tab.DOP853_E3
     stages[2] = s
     err_order[2] = 7
     return a, b, c, e5, e3, stages, err_order
