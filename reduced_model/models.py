@@ -184,6 +184,13 @@ class DeformableModel:
         return bool(np.any(self.coefficients.F2.dense() != 0.0))
 
     def params(self) -> np.ndarray:
+        """The flat parameter vector of :func:`reduced_model.rhs.rhs_deformable` (a fresh copy
+        of the one packed once per model: packing the coefficient set costs ~30 µs, and a run
+        asks for it four times, three of them for the stiffness estimate)."""
+        return self._packed_params.copy()
+
+    @cached_property
+    def _packed_params(self) -> np.ndarray:
         p = np.zeros(_rhs.N_DEFORMABLE_PARAMS)
         p[_rhs.PD_SHEAR] = self.shear_rate
         p[_rhs.PD_ETA_IN] = self.eta_in
@@ -197,6 +204,7 @@ class DeformableModel:
         p[_rhs.PD_A1] = 60.0 / den
         p[_rhs.PD_INV_SHEAR_VSTAR] = 1.0 / (self.shear_rate * self.v_star)
         p[_rhs.PD_INV_ALPHA_MAX2] = 1.0 / self.coefficients.alpha13_max ** 2
+        p[_rhs.PD_ETA_IN_MINUS_ONE] = self.eta_in - 1.0
         dense = self.coefficients.dense()
         p[_rhs.PD_COEF:] = dense.ravel()
         for row in range(dense.shape[0]):
@@ -210,4 +218,4 @@ class DeformableModel:
 
     def stiffness(self, alpha13: float = 0.0) -> float:
         """Relaxation rate of α13 (1/t̃ units) at α13: the stiff eigenvalue magnitude."""
-        return float(_rhs.alpha_relaxation_rate(self.params(), float(alpha13)))
+        return float(_rhs.alpha_relaxation_rate(self._packed_params, float(alpha13)))

@@ -49,9 +49,9 @@ N_FIXED_PARAMS = 6
  PD_SHAPE_TERM) = range(7)
 PD_DEGREE = 7  # 5 entries: the highest power present in each row (Horner starts there)
 # constants of the shape and phase equations, computed once by the model (spec 1.3):
-# A0/γ̇*, A1, 1/(γ̇* V*), 1/α13_max²
-PD_A0_OVER_SHEAR, PD_A1, PD_INV_SHEAR_VSTAR, PD_INV_ALPHA_MAX2 = range(12, 16)
-PD_COEF = 16  # start of the dense (5, MAX_DEGREE+1) coefficient block, row-major
+# A0/γ̇*, A1, 1/(γ̇* V*), 1/α13_max², η_in* − 1
+PD_A0_OVER_SHEAR, PD_A1, PD_INV_SHEAR_VSTAR, PD_INV_ALPHA_MAX2, PD_ETA_IN_MINUS_ONE = range(12, 17)
+PD_COEF = 17  # start of the dense (5, MAX_DEGREE+1) coefficient block, row-major
 N_COEF_ROW = MAX_DEGREE + 1
 N_DEFORMABLE_PARAMS = PD_COEF + 5 * N_COEF_ROW
 ROW_F1, ROW_F2, ROW_ALPHA12, ROW_SHAPE_F2, ROW_SHAPE_F3 = range(5)
@@ -101,29 +101,38 @@ def coef_row(p, row):
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def deformable_free_energy_a12(p, alpha, phi):
-    """F*(α13, φ) = F1*(α13) + F2*(α13) s(φ, r(α13)) and its partial derivatives (spec 1.3).
+def free_energy_terms(kind, shape_term, f1v, f1s, f2v, f2s, a12, a12s, phi):
+    """F*(α13, φ) = F1*(α13) + F2*(α13) s(φ, r(α13)) and its partial derivatives (spec 1.3),
+    from the polynomial values and slopes at α13 (F1*, F1*', F2*, F2*', α12, α12').
 
-    Returns (F, ∂F/∂φ, ∂F/∂α13, α12) in units μR0²; r = a1/a2 = (1+α12)/(1−α12) is formed
-    only for the Fa barrier (F0 does not depend on it). For Fa, the dependence of s on
-    α13 through r enters ∂F/∂α13 only when the shape-term switch is on (the default
-    leaves it out; spec 1.3).
+    Returns (F, ∂F/∂φ, ∂F/∂α13) in units μR0². r = a1/a2 = (1+α12)/(1−α12) is formed only
+    for the Fa barrier (F0 does not depend on it); for Fa, the dependence of s on α13
+    through r enters ∂F/∂α13 only when ``shape_term`` is set (default off; spec 1.3).
+    Scalars only: the parameter vector is read once by the caller (see rhs_deformable).
     """
-    f1v, f1s = poly_row(p, ROW_F1, alpha)
-    f2v, f2s = poly_row(p, ROW_F2, alpha)
-    a12, a12s = poly_row(p, ROW_ALPHA12, alpha)
-    kind = int(p[PD_KIND])
     if kind == POTENTIAL_FA:
         r = (1.0 + a12) / (1.0 - a12)
         s, ds_dphi, ds_dr = barrier_profile(kind, phi, r)
         dF_dalpha = f1s + f2s * s
-        if p[PD_SHAPE_TERM] != 0.0:
+        if shape_term:
             dr_dalpha = 2.0 / ((1.0 - a12) * (1.0 - a12)) * a12s
             dF_dalpha += f2v * ds_dr * dr_dalpha
     else:
         s, ds_dphi, ds_dr = barrier_profile(kind, phi, 1.0)
         dF_dalpha = f1s + f2s * s
-    return f1v + f2v * s, f2v * ds_dphi, dF_dalpha, a12
+    return f1v + f2v * s, f2v * ds_dphi, dF_dalpha
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def deformable_free_energy_a12(p, alpha, phi):
+    """(F, ∂F/∂φ, ∂F/∂α13, α12) at (α13, φ) of the parameter vector p (spec 1.3; see
+    :func:`free_energy_terms`)."""
+    f1v, f1s = poly_row(p, ROW_F1, alpha)
+    f2v, f2s = poly_row(p, ROW_F2, alpha)
+    a12, a12s = poly_row(p, ROW_ALPHA12, alpha)
+    F, dF_dphi, dF_dalpha = free_energy_terms(int(p[PD_KIND]), p[PD_SHAPE_TERM] != 0.0,
+                                              f1v, f1s, f2v, f2s, a12, a12s, phi)
+    return F, dF_dphi, dF_dalpha, a12
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -142,21 +151,38 @@ def shape_equation_rates(p):
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def rhs_deformable(theta, phi, alpha, p):
-    """Deformable cell (spec 1.3): θ, φ with coefficients at the current α13, and α13."""
-    F, dF_dphi, dF_dalpha, a12 = deformable_free_energy_a12(p, alpha, phi)
+    """Deformable cell (spec 1.3): θ, φ with coefficients at the current α13, and α13.
+
+    All of p is read here, at the top, and the five polynomials evaluated here; what
+    follows works on scalars. Handing p on to nested inlined helpers with branches made
+    numba keep a reference-count increment and decrement of p per helper (atomic
+    operations, 5 per evaluation), which its pruning removes only in straight-line code.
+    """
+    f1v, f1s = poly_row(p, ROW_F1, alpha)
+    f2v, f2s = poly_row(p, ROW_F2, alpha)
+    a12, a12s = poly_row(p, ROW_ALPHA12, alpha)
+    f2, _ = poly_row(p, ROW_SHAPE_F2, alpha)
+    f3, _ = poly_row(p, ROW_SHAPE_F3, alpha)
+    kind = int(p[PD_KIND])
+    shape_term = p[PD_SHAPE_TERM] != 0.0
+    eta_in_minus_one = p[PD_ETA_IN_MINUS_ONE]
+    eta_mb = p[PD_ETA_MB]
+    inv_shear_vstar = p[PD_INV_SHEAR_VSTAR]
+    inv_alpha_max2 = p[PD_INV_ALPHA_MAX2]
+    a0_over_shear = p[PD_A0_OVER_SHEAR]
+    a1 = p[PD_A1]
+    _, dF_dphi, dF_dalpha = free_energy_terms(kind, shape_term, f1v, f1s, f2v, f2s, a12, a12s, phi)
     # with a1/a2 = (1+α12)/(1−α12): f0 = (1 − α12²)/(1 + α12²), f1 = 2α12/(1 − α12²)
     q = a12 * a12
     f0 = (1.0 - q) / (1.0 + q)
     f1 = 2.0 * a12 / (1.0 - q)
-    f2, _ = poly_row(p, ROW_SHAPE_F2, alpha)
-    f3, _ = poly_row(p, ROW_SHAPE_F3, alpha)
-    d = 1.0 + f2 * (p[PD_ETA_IN] - 1.0) + f2 * f3 * p[PD_ETA_MB]
+    d = 1.0 + f2 * eta_in_minus_one + f2 * f3 * eta_mb
     c2t = np.cos(2.0 * theta)
     # c0/(γ̇* V*) ∂F/∂φ with c0 = 3 f2/(8π f1)
-    barrier = 3.0 * f2 / (8.0 * np.pi * f1) * p[PD_INV_SHEAR_VSTAR] * dF_dphi
+    barrier = 3.0 * f2 / (8.0 * np.pi * f1) * inv_shear_vstar * dF_dphi
     dphi = -(barrier + c2t) / (2.0 * f1 * d)
-    dalpha = ((1.0 - alpha * alpha * p[PD_INV_ALPHA_MAX2])
-              * (-p[PD_A0_OVER_SHEAR] * dF_dalpha + p[PD_A1] * np.sin(2.0 * theta)))
+    dalpha = ((1.0 - alpha * alpha * inv_alpha_max2)
+              * (-a0_over_shear * dF_dalpha + a1 * np.sin(2.0 * theta)))
     return 0.5 * (-1.0 + f0 * f1 * c2t) - f0 * dphi, dphi, dalpha
 
 

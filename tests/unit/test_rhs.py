@@ -70,6 +70,51 @@ def test_deformable_equals_fixed_shape_with_coefficients_at_current_alpha(alpha)
         assert d[2] == pytest.approx(expected, rel=1e-12, abs=1e-14)
 
 
+@pytest.mark.parametrize("shape_term", [False, True])
+@pytest.mark.parametrize("alpha", [-0.1, 0.2, 0.45])
+def test_deformable_fa_equals_spec_formulas(alpha, shape_term):
+    """Fa barrier (spec 1.3), written out independently with numpy: the φ equation is the
+    fixed-shape one with s = sin²φ/(sin²φ + r² cos²φ), r = (1+α12)/(1−α12), and
+    ∂F*/∂α13 = F1' + F2' s (+ F2 ∂s/∂r dr/dα13 with the shape term)."""
+    shear, eta_in = 0.09, 0.6
+    model = DeformableModel(shear, eta_in, potential="Fa", fa_shape_term=shape_term)
+    a12 = float(FIXED_FITS.alpha12(alpha))
+    da12 = float(FIXED_FITS.alpha12.derivative(alpha))
+    r = (1 + a12) / (1 - a12)
+    dr = 2 / (1 - a12) ** 2 * da12
+    f0, f1 = 2 / (r + 1 / r), (r - 1 / r) / 2
+    f2, f3 = float(FIXED_FITS.f2(alpha)), float(FIXED_FITS.f3(alpha))
+    D = 1 + f2 * (eta_in - 1) + f2 * f3 * model.eta_mb
+    F2, dF1, dF2 = float(FIXED_FITS.F2(alpha)), float(FIXED_FITS.F1.derivative(alpha)), float(FIXED_FITS.F2.derivative(alpha))
+    den = 32 + 23 * eta_in + 16 * model.eta_mb
+    a0, a1 = 45 / (2 * math.pi * den * model.v_star), 60 / den
+    for theta, phi in [(0.3, -0.4), (-1.0, 2.2), (0.7, 1.3)]:
+        u, w = math.sin(phi) ** 2, math.cos(phi) ** 2
+        s = u / (u + r * r * w)
+        ds_dphi = r * r * math.sin(2 * phi) / (u + r * r * w) ** 2
+        ds_dr = -2 * r * u * w / (u + r * r * w) ** 2
+        c0 = 3 * f2 / (8 * math.pi * f1)
+        dphi = -(c0 * F2 * ds_dphi / (shear * model.v_star) + math.cos(2 * theta)) / (2 * f1 * D)
+        dtheta = 0.5 * (-1 + f0 * f1 * math.cos(2 * theta)) - f0 * dphi
+        dF = dF1 + dF2 * s + (F2 * ds_dr * dr if shape_term else 0.0)
+        dalpha = (1 - (alpha / 0.7) ** 2) * (-(a0 / shear) * dF + a1 * math.sin(2 * theta))
+        got = rhs_numpy(MODEL_DEFORMABLE, [theta, phi, alpha], model.params())
+        np.testing.assert_allclose(got, [dtheta, dphi, dalpha], rtol=1e-12, atol=1e-14)
+
+
+def test_deformable_params_are_packed_once_and_handed_out_as_copies():
+    """params() is the vector packed once per model: equal on every call and to a new model's,
+    and a caller that writes into its copy does not change the model's right-hand side."""
+    model = DeformableModel(0.2, 0.5, potential="Fa")
+    y = [0.4, -0.3, 0.1]
+    before = rhs_numpy(MODEL_DEFORMABLE, y, model.params())
+    spoiled = model.params()
+    spoiled[:] = np.nan
+    np.testing.assert_array_equal(model.params(), DeformableModel(0.2, 0.5, potential="Fa").params())
+    np.testing.assert_array_equal(rhs_numpy(MODEL_DEFORMABLE, y, model.params()), before)
+    assert model.stiffness(0.1) == DeformableModel(0.2, 0.5, potential="Fa").stiffness(0.1)
+
+
 def test_shape_equation_stops_at_alpha_max():
     p = DeformableModel(5.0, 0.5).params()
     for theta in (0.1, 0.7):
