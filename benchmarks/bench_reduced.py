@@ -5,7 +5,11 @@ Prints tables (medians after compilation; the machine and its load are printed t
 2. scipy solve_ivp (RK45, DOP853) per step on the same problem, as a ratio;
 3. wall time at matched accuracy: our compiled DOP853 against scipy's DOP853, each at the
    tolerance that reaches the same error against a converged reference;
-4. the searches (1:1 window edges, deformable transitions), when available.
+4. the searches (1:1 window edges, deformable transitions), when available;
+5. the observing driver per step;
+6. where a DOP853 step's time goes: one right-hand-side evaluation (compiled loop) against
+   the whole adaptive step, per model (KS, whose right-hand side is one cosine, shows the
+   integrator's own cost).
 
 Run: .venv/bin/python benchmarks/bench_reduced.py [--quick]
 """
@@ -20,8 +24,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from reduced_model import integrators as I
-from reduced_model.models import DeformableModel, FixedShapeModel
-from reduced_model.rhs import model_tag, rhs_numpy
+from reduced_model.models import DeformableModel, FixedShapeModel, KSModel
+from reduced_model.rhs import model_tag, rhs, rhs_numpy
 from reduced_model.simulate import Accuracy, run, trajectory
 from machine import describe  # benchmarks/machine.py
 
@@ -30,12 +34,20 @@ DEFORMABLE = DeformableModel(0.2, 0.5)
 
 
 def median_time(fn, repeat=5):
-    times = []
+    return median_times(fn, repeat)[0]
+
+
+def median_times(fn, repeat=5):
+    """(wall, CPU) medians of ``repeat`` calls of a single-threaded ``fn``: on a shared
+    machine the CPU time of this thread is what compares across runs (the wall time also
+    counts the time another job had the core)."""
+    walls, cpus = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+        cpus.append(time.thread_time() - c0)
+        walls.append(time.perf_counter() - t0)
+    return statistics.median(walls), statistics.median(cpus)
 
 
 def machine() -> str:
@@ -115,9 +127,10 @@ def scipy_per_step(rows, quick: bool):
 
 
 def matched_accuracy(quick: bool):
-    print("\n3. Matched accuracy: error at t̃ = T against a reference (DOP853 rtol 1e-13), wall time")
+    print("\n3. Matched accuracy: error at t̃ = T against a reference (DOP853 rtol 1e-13); wall and")
+    print("   CPU time of the call (trajectory(): the Python set-up included)")
     t_end = 200.0
-    print(f"   {'model':<11s} {'solver':<16s} {'rtol':>8s} {'error':>10s} {'time (ms)':>10s}")
+    print(f"   {'model':<11s} {'solver':<16s} {'rtol':>8s} {'error':>10s} {'wall ms':>10s} {'CPU ms':>10s}")
     res = []
     for name, model in (("fixed", FIXED), ("deformable", DEFORMABLE)):
         _, ref = trajectory(model, t_end, 2, Accuracy(method="dop853", rtol=1e-13, atol=1e-15))
@@ -127,21 +140,22 @@ def matched_accuracy(quick: bool):
         for tol in (1e-6, 1e-8, 1e-10):
             acc = Accuracy(method="dop853", rtol=tol, atol=tol * 1e-2)
             trajectory(model, t_end, 2, acc)
-            t_ours = median_time(lambda: trajectory(model, t_end, 2, acc))
+            t_ours = median_times(lambda: trajectory(model, t_end, 2, acc), repeat=9)
             err_ours = np.max(np.abs(trajectory(model, t_end, 2, acc)[1][-1] - ref))
             sol = solve_ivp(f, (0, t_end), np.zeros(3), method="DOP853", rtol=tol, atol=tol * 1e-2)
-            t_sc = median_time(lambda: solve_ivp(f, (0, t_end), np.zeros(3), method="DOP853", rtol=tol, atol=tol * 1e-2), repeat=3)
+            t_sc = median_times(lambda: solve_ivp(f, (0, t_end), np.zeros(3), method="DOP853", rtol=tol, atol=tol * 1e-2), repeat=3)
             err_sc = np.max(np.abs(sol.y[:, -1] - ref))
             rows.append((tol, err_ours, t_ours, err_sc, t_sc))
-            print(f"   {name:<11s} {'ours DOP853':<16s} {tol:8.0e} {err_ours:10.2e} {1e3 * t_ours:10.3f}")
-            print(f"   {name:<11s} {'scipy DOP853':<16s} {tol:8.0e} {err_sc:10.2e} {1e3 * t_sc:10.3f}")
+            print(f"   {name:<11s} {'ours DOP853':<16s} {tol:8.0e} {err_ours:10.2e} {1e3 * t_ours[0]:10.3f} {1e3 * t_ours[1]:10.3f}")
+            print(f"   {name:<11s} {'scipy DOP853':<16s} {tol:8.0e} {err_sc:10.2e} {1e3 * t_sc[0]:10.3f} {1e3 * t_sc[1]:10.3f}")
         # matched: for each scipy run, our cheapest run with an error no larger
         for tol, _, _, err_sc, t_sc in rows:
             cands = [r[2] for r in rows if r[1] <= err_sc * 1.0000001]
             if cands:
-                ratio = t_sc / min(cands)
-                res.append((name, tol, ratio))
-                print(f"   {name:<11s} matched at scipy's error {err_sc:.1e}: {ratio:.0f}x faster")
+                wall = t_sc[0] / min(c[0] for c in cands)
+                cpu = t_sc[1] / min(c[1] for c in cands)
+                res.append((name, tol, wall, cpu))
+                print(f"   {name:<11s} matched at scipy's error {err_sc:.1e}: {wall:.0f}x faster (wall), {cpu:.0f}x (CPU)")
     return res
 
 
@@ -178,6 +192,38 @@ def observed_driver(quick: bool):
             print(f"   {name:<11s} {method:<7s} {1e9 * t / steps:8.1f} ns/step  ({int(steps)} steps)")
 
 
+@numba.njit(cache=True)
+def _rhs_loop(model_code, p, n):
+    """n right-hand-side evaluations along a slowly moving state (so that none is hoisted)."""
+    theta, phi, alpha, acc = 0.1, 0.2, 0.05, 0.0
+    for _ in range(n):
+        a, b, c = rhs(model_code, theta, phi, alpha, p)
+        theta += 1e-7 * a
+        phi += 1e-7 * b
+        alpha += 1e-9 * c
+        acc += a
+    return acc
+
+
+def step_split(quick: bool):
+    print("\n6. Where a DOP853 step goes (t̃ = 200, rtol 1e-8, atol 1e-10; CPU-time medians, 1 core)")
+    print(f"   {'model':<11s} {'ns/eval':>8s} {'evals/step':>10s} {'ns/step':>8s} {'rhs share':>9s} {'rest ns/step':>12s}")
+    n = 500_000 if quick else 2_000_000
+    ts = np.array([0.0, 200.0])
+    for name, model in (("KS", KSModel((1.0, 0.25, 1.0))), ("fixed", FIXED), ("deformable", DEFORMABLE)):
+        code, p = model_tag(model.code), model.params()
+        _rhs_loop(code, p, 10)
+        t_eval = median_times(lambda: _rhs_loop(code, p, n))[1] / n
+        out = np.empty((2, 3))
+        args = (code, p, np.zeros(3), ts, I.METHOD_DOP853, 0.02, 1e-8, 1e-10, 1.0, 10**8, out)
+        _, steps, evals = I.integrate_samples(*args)
+        t_run = median_times(lambda: I.integrate_samples(*args), repeat=9)[1]
+        per_step = t_run / steps
+        share = evals * t_eval / t_run
+        print(f"   {name:<11s} {1e9 * t_eval:8.1f} {evals / steps:10.2f} {1e9 * per_step:8.0f} {share:9.0%}"
+              f" {1e9 * per_step * (1 - share):12.0f}")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true", help="shorter runs")
@@ -189,6 +235,7 @@ def main():
     scipy_per_step(rows, args.quick)
     matched_accuracy(args.quick)
     observed_driver(args.quick)
+    step_split(args.quick)
     searches(args.quick)
     print("\nmachine at the end:", machine())
 
