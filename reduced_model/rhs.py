@@ -154,9 +154,9 @@ def rhs_deformable(theta, phi, alpha, p):
     """Deformable cell (spec 1.3): θ, φ with coefficients at the current α13, and α13.
 
     All of p is read here, at the top, and the five polynomials evaluated here; what
-    follows works on scalars. Handing p on to nested inlined helpers with branches made
-    numba keep a reference-count increment and decrement of p per helper (atomic
-    operations, 5 per evaluation), which its pruning removes only in straight-line code.
+    follows works on scalars. When p was handed on to nested inlined helpers with branches,
+    numba kept reference-count increments and decrements of p (atomic operations) in every
+    evaluation that its pruning pass did not remove; this way there are none.
     """
     f1v, f1s = poly_row(p, ROW_F1, alpha)
     f2v, f2s = poly_row(p, ROW_F2, alpha)
