@@ -29,7 +29,6 @@ argument, exit status 2.
 from __future__ import annotations
 
 import math
-import os
 import sys
 from pathlib import Path
 
@@ -45,9 +44,6 @@ __all__ = ["FUNCTIONS", "PHI90_BRANCHES", "F2_CONSTRUCTIONS", "MESH_PRESETS", "L
            "shipped_potentials", "register", "calibration_report", "run_calibrate",
            "print_calibrate", "print_branches", "print_F2_constructions",
            "calibration_figures", "run_compare", "print_compare"]
-
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
 
 FUNCTIONS = ("F1", "F2", "alpha12", "f2", "f3")
 PHI90_BRANCHES = ("symmetric", "free")             # pipeline.calibration.options.PHI90_BRANCHES (fast CLI start)

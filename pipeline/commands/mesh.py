@@ -22,10 +22,6 @@ from pipeline import __version__
 from pipeline.commands.printing import json_safe
 from pipeline.progress import progress_enabled
 
-# the minimizer's small BLAS calls gain nothing from threads on a shared 2-core machine
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
-
 
 # ------------------------------------------------------------------ arguments
 # Lazy imports: the heavy modules (reduced_model's kernels, mesh_sim, matplotlib) are
