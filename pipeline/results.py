@@ -123,21 +123,42 @@ def _context_for(key: str, tree, context):
     return (unit, False) if unit else context
 
 
+def _word_attribute(obj_id, name: str, text: str) -> None:
+    """A UTF-8 string attribute by h5py's low-level API: a results file has a thousand of
+    them, and the high-level call costs three times as much (measured)."""
+    import h5py  # lazy: h5py loads only when a file is written
+    from h5py import h5a, h5s, h5t
+
+    stype = h5t.C_S1.copy()
+    stype.set_size(h5t.VARIABLE)
+    stype.set_cset(h5t.CSET_UTF8)
+    space = h5s.create(h5s.SCALAR)
+    attr = h5a.create(obj_id, name.encode(), stype, space)
+    attr.write(np.asarray(text, dtype=h5py.string_dtype()))
+
+
 def _put_dataset(group, key, data, unit_key, context, kind=None):
     import h5py  # lazy: h5py loads only when a file is written
 
     if data.dtype.kind in "OUS":
         ds = group.create_dataset(key, data=np.asarray(data, dtype=object).astype(str).astype(object),
                                   dtype=h5py.string_dtype())
+        ds_id = ds.id
+    elif data.ndim == 0:
+        # one number: the low-level calls (a scalar dataset is most of a results file's objects)
+        from h5py import h5d, h5s, h5t
+
+        ds_id = h5d.create(group.id, key.encode(), h5t.py_create(data.dtype), h5s.create(h5s.SCALAR))
+        ds_id.write(h5s.ALL, h5s.ALL, np.ascontiguousarray(data))
     else:
-        ds = group.create_dataset(key, data=data)
-        if data.dtype.kind != "b":
-            unit, long_name = _unit_of(unit_key, context)
-            ds.attrs["units"] = unit
-            if long_name:
-                ds.attrs["long_name"] = long_name
+        ds_id = group.create_dataset(key, data=data).id
+    if data.dtype.kind in "iuf":
+        unit, long_name = _unit_of(unit_key, context)
+        _word_attribute(ds_id, "units", unit)
+        if long_name:
+            _word_attribute(ds_id, "long_name", long_name)
     if kind:
-        ds.attrs["rbcshear_kind"] = kind
+        _word_attribute(ds_id, "rbcshear_kind", kind)
 
 
 def _put(group, key, value, unit_key, context):

@@ -17,7 +17,8 @@ keys = st.text(alphabet="abcdefghij_", min_size=1, max_size=6).filter(lambda k: 
                                                                       ("schema", "schema_version", "rbcshear_kind"))
 scalars = st.one_of(st.none(), st.booleans(), st.integers(-2**40, 2**40),
                     st.floats(allow_nan=False, width=64),
-                    st.text(st.characters(blacklist_characters="\x00"), max_size=8))  # HDF5 strings: no NUL
+                    st.text(st.characters(blacklist_categories=("Cs",), blacklist_characters="\x00"),
+                            max_size=8))  # HDF5 strings: UTF-8 without NUL
 arrays = st.integers(0, 5).map(lambda n: np.linspace(-1.0, 2.0, n))
 trees = st.recursive(st.one_of(scalars, arrays),
                      lambda inner: st.one_of(st.lists(inner, max_size=4),
