@@ -25,7 +25,7 @@ UNIT_SUFFIXES = (("_pN_per_um", "pN/um", "pN/μm"), ("_n_per_m", "N/m", "N/m"),
                  ("_um2", "um2", "μm²"), ("_um3", "um3", "μm³"), ("_um", "um", "μm"),
                  ("_pNum", "pN um", "pN·μm"), ("_pN", "pN", "pN"), ("_muR0sq", "mu R0^2", "μR0²"),
                  ("_J", "J", "J"), ("_seconds", "s", "s"), ("_s", "s", "s"),
-                 ("_per_tau", "tau-1", "1/τ"), ("_per_gamma", "1", "per γ̇"))
+                 ("_per_tau", "tau-1", "1/τ"), ("_per_gamma", "1", ""))
 
 _STRAIN = "1"
 _F = "rotations (changes of pi) per unit strain gamma_dot t"
@@ -192,7 +192,7 @@ def display_unit(key: str) -> str:
         return "s"
     for suffix, _, shown in UNIT_SUFFIXES:
         if key.endswith(suffix):
-            return shown if shown != "per γ̇" else ""
+            return shown
     return ""
 
 

@@ -177,12 +177,11 @@ def _put(group, key, value, unit_key, context):
         else:
             sub = group.create_group(key, track_order=True)
             sub.attrs["rbcshear_kind"] = "list"
-            inner = _context_for(unit_key, None, context)
             for i, v in enumerate(value):     # the members are the list's quantity
                 if isinstance(v, dict):
                     _put_group(sub.create_group(str(i), track_order=True), v, _context_for(unit_key, v, context))
                 else:
-                    _put(sub, str(i), v, unit_key, inner if isinstance(v, (list, tuple)) else context)
+                    _put(sub, str(i), v, unit_key, context)
     elif isinstance(value, (bool, np.bool_)):
         group.attrs[key] = np.bool_(value)
     elif _is_number(value):

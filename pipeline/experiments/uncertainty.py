@@ -213,11 +213,6 @@ def summarise(values) -> dict:
             "interval_95": [float(p[0]), float(p[4])], "width_68": float(p[3] - p[1]), "n": int(v.size)}
 
 
-def _run_all(jobs, workers, progress):
-    """Run the (callable) jobs in a thread pool (default: all cores); results in job order."""
-    return run_jobs(jobs, workers, progress)
-
-
 def _validate(samples, seed, covariance_scale, kinds, eta_in, potential, tol):
     if not (isinstance(samples, (int, np.integer)) and samples >= 1):
         raise ValueError(f"samples: must be an integer >= 1, got {samples!r}")
@@ -297,7 +292,7 @@ def _sample_searches(sets, which, alts, nominal, eta_in, potential, kinds, tol, 
         i = first[uk[0]]
         return _search(sets[i], eta_in, potential, uk[1], tol, settings, nominal[alts[which[i]].name][uk[1]])
 
-    found = _run_all([lambda uk=uk: job(uk) for uk in jobs], workers, progress)
+    found = run_jobs([lambda uk=uk: job(uk) for uk in jobs], workers, progress)
     return index, dict(zip(jobs, found))
 
 

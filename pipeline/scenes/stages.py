@@ -276,14 +276,14 @@ def _run_transitions(ctx: Context, stage):
 
     jobs = [(i, kind) for i in range(len(points)) for kind in ("TB", "TT")]
     bar = progress_bar(len(jobs), "transitions", ctx.progress)
-    found = run_jobs([lambda i=i, k=k: search(i, k) for i, k in jobs],
-                     progress=lambda done, total: bar.update(1))
+    found = dict(zip(jobs, run_jobs([lambda i=i, k=k: search(i, k) for i, k in jobs],
+                                    progress=lambda done, total: bar.update(1))))
     bar.close()
     out = {}
     for i, pp in enumerate(pps):
         entry = {"eta_in": pp["eta_in"], "outer_viscosity": pp["outer_viscosity"]}
         for kind in ("TB", "TT"):
-            tr = found[jobs.index((i, kind))]
+            tr = found[(i, kind)]
             if isinstance(tr, Exception):
                 entry.setdefault("error", str(tr).splitlines()[0])
             elif isinstance(tr, str):
