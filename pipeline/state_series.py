@@ -25,6 +25,7 @@ import meshio
 import numpy as np
 
 from mesh_sim.constraints import PullingForce, SeparationRestraint
+from mesh_sim.energy import triangle_areas as mesh_triangle_areas
 from pipeline.outputs import atomic_path, write_pvd
 
 __all__ = ["triangle_areas", "principal_stretches", "triangle_data", "vertex_data", "SeriesState",
@@ -32,10 +33,12 @@ __all__ = ["triangle_areas", "principal_stretches", "triangle_data", "vertex_dat
 
 
 def triangle_areas(x, faces) -> np.ndarray:
-    """Areas (M,) μm² of the triangles ``faces`` (M, 3) of the vertices ``x`` (N, 3) μm."""
-    x = np.asarray(x, dtype=np.float64)
-    a, b, c = (x[faces[:, k]] for k in range(3))
-    return 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    """Areas (M,) μm² of the triangles ``faces`` (M, 3) of the vertices ``x`` (N, 3) μm (the
+    energy's own kernel, :func:`mesh_sim.energy.triangle_areas`)."""
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    out = np.empty(len(faces))
+    mesh_triangle_areas(np.ascontiguousarray(x, dtype=np.float64), faces, out)
+    return out
 
 
 def principal_stretches(x, x_rest, faces) -> np.ndarray:
