@@ -11,13 +11,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.optimize import minimize
 
 from pipeline.calibration import family_interp as FI
 from pipeline.calibration.family_file import FamilyData
 from pipeline.calibration.options import energy_unit_pNum
 from reduced_model.coefficients import FUNCTION_NAMES, CoefficientSet, Polynomial
 
-__all__ = ["cell_kappa_star", "family_coefficient_set", "family_grid_lists", "loo_errors", "family_info"]
+__all__ = ["cell_kappa_star", "family_coefficient_set", "single_well_F1", "SINGLE_WELL_MARGIN", "family_grid_lists", "loo_errors", "family_info"]
 
 
 def cell_kappa_star(shear_modulus_pN_per_um, bending_rigidity_pNum, area_um2=135.0) -> float:
@@ -60,11 +61,13 @@ def family_coefficient_set(fam: FamilyData, kappa_star, stress_free, reduced_vol
         powers = fam.fits[good[0]][fn].powers
         coef = np.array([fam.fits[i][fn].coefficients for i in good])
         c = FI.interpolate_values(coords, coef, levels, at)
-        polys[fn] = Polynomial(tuple(int(k) for k in powers), tuple(float(v) for v in c))
         # the interpolant is linear in the node values: the coefficients' interpolant is the
         # curves' interpolant at every alpha13 (checked on the common range's grid)
         curve = FI.interpolate_values(coords, t["values"], levels, at)
         agree[fn] = float(np.max(np.abs(sum(v * t["alpha13"] ** k for k, v in zip(powers, c)) - curve)))
+        if fn == "F1":
+            c, well = single_well_F1(powers, c, t["alpha13"], curve)
+        polys[fn] = Polynomial(tuple(int(k) for k in powers), tuple(float(v) for v in c))
     lo = max(fam.interpolation["F1"]["common_range"][0], fam.interpolation["F2"]["common_range"][0])
     hi = min(fam.interpolation["F1"]["common_range"][1], fam.interpolation["F2"]["common_range"][1])
     b = fam.interpolation.get("barrier", {})
@@ -72,11 +75,47 @@ def family_coefficient_set(fam: FamilyData, kappa_star, stress_free, reduced_vol
     sf = "disc" if stress_free is None else f"{float(stress_free):g}"
     label = name or f"family {fam.source} at kappa*={float(kappa_star):.4g}, v_sf={sf}, V*={float(reduced_volume):g}"
     meta = dict(source=fam.source, kappa_star=float(kappa_star), stress_free=stress_free,
-                reduced_volume=float(reduced_volume), barrier_muR0sq=float(barrier[0]),
+                reduced_volume=float(reduced_volume), barrier_muR0sq=float(barrier[0]), F1_single_well=well,
                 barrier_alpha13=float(barrier[1]), coefficients_vs_curves_max_abs=agree,
                 loo=loo_errors(fam))
     return CoefficientSet(label, *(polys[n] for n in FUNCTION_NAMES), alpha13_max=0.7,
                           alpha13_range=(float(lo), float(hi)), meta=meta)
+
+
+#: F1 = c2 a^2 + c3 a^3 + c4 a^4 has F1'(a)/a = 2 c2 + 3 c3 a + 4 c4 a^2, whose least value is
+#: 2 c2 - 9 c3^2/(16 c4); it is kept at least this fraction of its value at a = 0 (2 c2)
+SINGLE_WELL_MARGIN = 0.25
+
+
+def single_well_F1(powers, coefficients, alpha, values):
+    """F1's coefficients with one well: the interpolated quartic (2, 3, 4) of a family may
+    have a second, spurious minimum at α13 ≈ −0.3, far outside every node's honest range
+    (a blend of single-welled quartics need not be one), into which a relaxing cell falls
+    and the Keller–Skalak factors turn singular (α12 → 0). Where min_α F1'(α)/α < margin ·
+    2c2 (:data:`SINGLE_WELL_MARGIN`), F1 is refitted to the interpolated curve ``values`` at
+    ``alpha`` (the common honest range) by least squares under that constraint
+    (9 c3² ≤ 16 (1 − margin) c2 c4). Returns (coefficients, record {refit, rms_change,
+    max_change} in μR0²); other powers are returned unchanged."""
+    powers = tuple(int(k) for k in powers)
+    c = np.asarray(coefficients, dtype=float)
+    if powers != (2, 3, 4):
+        return c, {"refit": False, "reason": f"powers {powers}: no single-well check"}
+    bound = 16.0 * (1.0 - SINGLE_WELL_MARGIN)
+
+    def excess(v):
+        return 9.0 * v[1] ** 2 - bound * v[0] * v[2]
+
+    if c[0] > 0 and c[2] > 0 and excess(c) <= 0:
+        return c, {"refit": False}
+    A = np.column_stack([alpha ** k for k in powers])
+    res = minimize(lambda v: float(np.sum((A @ v - values) ** 2)), c, method="SLSQP",
+                   constraints=[{"type": "ineq", "fun": lambda v: -excess(v)},
+                                {"type": "ineq", "fun": lambda v: v[0]}, {"type": "ineq", "fun": lambda v: v[2]}],
+                   options={"ftol": 1e-14, "maxiter": 500})
+    new = np.asarray(res.x, dtype=float)
+    d = A @ new - A @ c
+    return new, {"refit": True, "rms_change": float(np.sqrt(np.mean(d ** 2))), "max_change": float(np.abs(d).max()),
+                 "converged": bool(res.success and excess(new) <= 1e-9 * max(1.0, abs(bound * new[0] * new[2])))}
 
 
 def loo_errors(fam: FamilyData) -> dict:

@@ -164,10 +164,70 @@ def _stress_free(text, v_star):
 
 
 # --- thresholds ---------------------------------------------------------------------------
+def _from_cell_file(args, draws: int, what: str) -> dict:
+    """``--cell CELL.json``: the thresholds of the inferred population (median cell, 95 %
+    predictive interval over ``draws`` cells; pipeline.experiments.cell_file.cell_thresholds)."""
+    from pipeline.budget import refuse_above
+    from pipeline.experiments.cell_file import CellFileError, cell_thresholds, read_cell_file
+
+    etas = _number_list("--outer-viscosity", args.outer_viscosity, "mPa·s")
+    for flag, attr in (("--bending-rigidity", "bending_rigidity"), ("--stress-free-volume", "stress_free_volume"),
+                       ("--membrane-viscosity", "membrane_viscosity")):
+        if getattr(args, attr, None) is not None:
+            raise ValueError(f"{flag}: --cell gives the cell (the posterior of rbcshear infer); leave {flag} out")
+    if args.coefficients != "fixed":
+        raise ValueError("--coefficients: --cell takes its coefficients from the family the cell was inferred on")
+    refuse_above(f"{what} --cell over {len(etas)} outer viscosities", 2 * len(etas) * (draws + 1),
+                 getattr(args, "max_searches", MAX_SEARCHES), "transition searches", "--max-searches")
+    _positive("--tol", args.tol)
+    try:
+        doc = read_cell_file(args.cell)
+    except CellFileError as exc:
+        raise ValueError(f"--cell {exc}") from None
+    t0 = time.perf_counter()
+    bar = _Bar(f"{what} of the inferred cells")
+    try:
+        out = cell_thresholds(doc, etas, draws=draws, seed=getattr(args, "seed", 0), tol=float(args.tol),
+                              workers=args.workers, progress=bar, path=args.cell)
+    except CellFileError as exc:
+        raise ValueError(f"--cell {exc}") from None
+    finally:
+        bar.close()
+    out.update(cell_file=str(args.cell), fit=doc["fit"], potential=doc.get("potential", "F0"),
+               tol=float(args.tol), seconds=time.perf_counter() - t0, method="cell file: " + out["interval_meaning"])
+    _fails_everywhere(out, [v is None for v in out["tau_tt_Pa"]], "τ_tt")
+    return out
+
+
+def print_cell_thresholds(result: dict) -> None:
+    f = format_value
+    print(f"threshold stresses of the inferred population ({result['cell_file']}; fitted "
+          f"{', '.join(result['fit'])}; {result['draws']} predictive cells, tol {result['tol']:g} in γ̇*)")
+    mc = result["median_cell"]
+    print("  median cell: " + ", ".join(f"{k} {f(v, '.4g') if not isinstance(v, str) else v}"
+                                        for k, v in mc.items() if k != "sfs_fraction"))
+    print(f"{'η0 (mPa·s)':>11s} {'τ_tb (Pa)':>10s} {'95 %':>20s} {'τ_tt (Pa)':>10s} {'95 %':>20s} "
+          f"{'⟨θ⟩ above τ_tt':>15s}")
+    for i, eta in enumerate(result["outer_viscosity_mpas"]):
+        def iv(key):
+            v = result[key][i]
+            return "none" if v is None else f"[{f(v[0], '.3g')}, {f(v[1], '.3g')}]"
+        print(f"{eta:11.4g} {f(result['tau_tb_Pa'][i], '.3g'):>10s} {iv('tau_tb_Pa_interval95'):>20s} "
+              f"{f(result['tau_tt_Pa'][i], '.3g'):>10s} {iv('tau_tt_Pa_interval95'):>20s} "
+              f"{f(result['theta_above_tt_deg'][i], '.3g'):>13s}°")
+        for kind in ("tb", "tt"):
+            frac = result[f"no_transition_fraction_{kind}"][i]
+            if frac:
+                print(f"    {frac:.0%} of the drawn cells have no {kind.upper()} transition")
+    print(f"({result['seconds']:.1f} s; {result['interval_meaning']})")
+
+
 def thresholds_handler(args) -> dict:
     from pipeline.experiments.figures import thresholds_figure
     from pipeline.experiments.predictions import threshold_stresses
 
+    if args.cell is not None:
+        return _from_cell_file(args, args.draws, "thresholds")
     etas, potential, cs, label, source, cell = _common(args)
     t0 = time.perf_counter()
     bar = _Bar("threshold searches")
@@ -194,6 +254,8 @@ def _fails_everywhere(result: dict, failed: list, what: str) -> None:
 
 
 def print_thresholds(result: dict) -> None:
+    if "cell_file" in result:
+        return print_cell_thresholds(result)
     print(f"threshold stresses ({result['coefficients']}, {result['potential']}, "
           f"η_in = {result['cell']['inner_viscosity_mpas']:g} mPa·s, tol {result['tol']:g} in γ̇*)")
     print(f"{'η0 (mPa·s)':>11s} {'τ_tb (Pa)':>11s} {'τ_tt (Pa)':>11s} {'γ̇_tb (1/s)':>12s} "
@@ -218,6 +280,10 @@ def population_handler(args) -> dict:
                                                  population_thresholds, sample_population)
     from pipeline.experiments.runners import make_runner
 
+    if args.cell is not None:
+        if args.spread is not None:
+            raise ValueError("--spread: --cell draws the cells from the inferred population; leave --spread out")
+        return _from_cell_file(args, args.samples, "population")
     etas, potential, cs, label, source, base = _common(args)
     spread = dict(DEFAULT_SPREAD) if args.spread is None else parse_spread(args.spread)
     rates = [] if args.shear_rates is None else _number_list("--shear-rates", args.shear_rates, "1/s")
@@ -272,6 +338,16 @@ def _quantile_line(name: str, summary: dict) -> str:
 
 
 def print_population(result: dict) -> None:
+    if "cell_file" in result:
+        print_cell_thresholds(result)
+        levels = " ".join(f"{q:>8g}%" for q in result["quantile_levels"])
+        print(f"  distribution over the drawn cells   {levels}")
+        for i, eta in enumerate(result["outer_viscosity_mpas"]):
+            for kind in ("tb", "tt"):
+                q = result[f"tau_{kind}_Pa_quantiles"][i]
+                row = "none" if q is None else " ".join(format_value(v, ".3g").rjust(9) for v in q)
+                print(f"  η0 {eta:g}: τ_{kind} (Pa) {row}")
+        return
     levels = " ".join(f"{q:>9g}%" for q in result["quantile_levels_percent"])
     print(f"population of {result['samples']} cells ({result['distribution']}, seed {result['seed']}; "
           f"spread {', '.join(f'{k}={v:g}' for k, v in result['spread'].items() if v)})")
@@ -322,6 +398,9 @@ def _add_common(p, out: str, tol: float) -> None:
     p.add_argument("--max-searches", dest="max_searches", type=positive_int, default=MAX_SEARCHES,
                    help=f"refuse a command estimated to need more transition searches (~1.3 CPU-s each) "
                         f"than this (default {MAX_SEARCHES})")
+    p.add_argument("--cell", default=None, metavar="CELL.json",
+                   help="predict from the population inferred by rbcshear infer (its cell file): the median cell "
+                        "and predictive intervals over drawn cells")
     p.add_argument("--out", default=f"{DEFAULT_OUT}/{out}", help=f"figure folder (default {DEFAULT_OUT}/{out})")
     p.add_argument("--no-figures", dest="no_figures", action="store_true", help="write no figure")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -331,6 +410,10 @@ def register(sub) -> None:
     p = sub.add_parser("thresholds", help="threshold shear stresses τ_tb, τ_tt (Pa) over η0",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     _add_common(p, "thresholds", 1e-6)
+    p.add_argument("--draws", type=positive_int, default=20,
+                   help="with --cell: predictive cells searched for the 95 %% intervals (default 20; ~6 s each "
+                        "for four viscosities)")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="with --cell: random seed of the draws (default 0)")
     p.set_defaults(handler=thresholds_handler, printer=print_thresholds)
 
     p = sub.add_parser("population", help="distributions of τ_tb, τ_tt, f/γ̇, ⟨θ⟩ over a population",
@@ -357,5 +440,5 @@ def register(sub) -> None:
     p.set_defaults(handler=population_handler, printer=print_population)
 
 
-__all__ = ["thresholds_handler", "print_thresholds", "population_handler", "print_population",
+__all__ = ["thresholds_handler", "print_thresholds", "print_cell_thresholds", "population_handler", "print_population",
            "register", "DEFAULT_OUT", "POTENTIALS", "MAX_SAMPLES"]

@@ -33,9 +33,13 @@ from pipeline.progress import progress_enabled
 # importing them all would make `rbcshear --help` take ≈ 1.9 s instead of ≈ 0.1 s
 # (measured with `python -c`, docs/performance.md).
 
-__all__ = ["DEFAULT_FIT", "register", "resolve_coefficients", "run_infer", "print_infer"]
+__all__ = ["DEFAULT_FIT", "METHODS", "POSTERIOR_FIT", "register", "resolve_coefficients", "run_infer",
+           "run_least_squares", "print_infer"]
 
 DEFAULT_FIT = "eta_mb_ratio,barrier_scale"
+METHODS = ("auto", "posterior", "least-squares")
+#: the posterior's default fitted parameters (pipeline.experiments.cell_space.DEFAULT_FIT)
+POSTERIOR_FIT = ("eta_mb", "sfs", "kappa")
 #: the most model runs a fit may need before it is refused (--max-runs raises it): the
 #: Fischer files (19 conditions) need ~15 000
 MAX_MODEL_RUNS = 200_000
@@ -47,17 +51,24 @@ _WEIGHTS = ("residual = (prediction - group median) / sigma, sigma = sqrt(pi/2) 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "infer", help="infer cell parameters from measured tank-treading frequency and inclination",
-        description="Least squares of eta_mb_ratio, barrier_scale (and eta_in) to measured group medians, "
-                    "with standard errors, correlations, chi2/dof and residuals per group.")
+        description="The posterior of a population of cells on a calibration family (default; "
+                    "docs/experiments.md §8), or least squares of eta_mb_ratio, barrier_scale (and eta_in) "
+                    "to measured group medians (--method least-squares; §7).")
     p.add_argument("--data", action="append", required=True, metavar="FILE.csv",
                    help="measured data (repeatable): f_over_shear_rate or theta_deg over shear_rate_1_per_s")
-    p.add_argument("--fit", default=DEFAULT_FIT, metavar="P1,P2,...",
-                   help="parameters to fit: eta_mb_ratio (alias eta_mb), barrier_scale (alias E0_scale), "
-                        f"eta_in (default {DEFAULT_FIT})")
-    p.add_argument("--coefficients", default="fixed", metavar="fixed|shipped|family|FILE.h5",
-                   help="coefficient set: the fixed fits (spec 1.3, default), the shipped calibration, "
-                        "family (the shipped family at the cell: --shear-modulus, --bending-rigidity, "
-                        "--stress-free-volume; V* 0.64), or a potentials or family file")
+    p.add_argument("--method", choices=METHODS, default="auto",
+                   help="posterior (a population on a calibration family), least-squares (one cell, one "
+                        "coefficient set), or auto (default): least squares when --fit names eta_mb_ratio, "
+                        "barrier_scale or E0_scale or --coefficients is not a family, else the posterior")
+    p.add_argument("--fit", default=None, metavar="P1,P2,...",
+                   help=f"posterior: eta_mb (N*s/m), sfs, kappa, mu, v_star, eta_in (default "
+                        f"{','.join(POSTERIOR_FIT)}); least squares: eta_mb_ratio (alias eta_mb), barrier_scale "
+                        f"(alias E0_scale), eta_in (default {DEFAULT_FIT})")
+    p.add_argument("--coefficients", default=None, metavar="fixed|shipped|family|FILE.h5",
+                   help="posterior: family (default: the shipped family) or a family file; least squares: the "
+                        "fixed fits (spec 1.3, default), the shipped calibration, family (at the cell: "
+                        "--shear-modulus, --bending-rigidity, --stress-free-volume; V* 0.64), or a potentials "
+                        "or family file")
     p.add_argument("--potential", choices=("F0", "Fa"), default="F0", help="barrier form (default F0)")
     p.add_argument("--eta-in", type=finite_float, default=None, metavar="MPAS",
                    help="cytoplasm viscosity in mPa s: start (fitted) or value (default 10)")
@@ -85,7 +96,25 @@ def register(subparsers) -> None:
     p.add_argument("--max-runs", type=int, default=MAX_MODEL_RUNS, metavar="N",
                    help=f"refuse a fit estimated to need more model runs than this (default {MAX_MODEL_RUNS}; "
                         "about 10 ms each)")
-    p.add_argument("--out", metavar="DIR", default="rbcshear-out", help="folder for the figures (default rbcshear-out)")
+    p.add_argument("--reduced-volume", type=finite_float, default=None, metavar="V*",
+                   help="posterior: the cell's reduced volume when not fitted (default 0.64)")
+    p.add_argument("--membrane-viscosity", type=finite_float, default=None, metavar="ETA_MB",
+                   help="posterior: membrane viscosity in N*s/m when not fitted, and its start (default "
+                        "3.1 eta_in R0 = 1.0e-7)")
+    p.add_argument("--preset", choices=("fast", "standard"), default="standard",
+                   help="posterior: surrogate grids and chain lengths (fast: coarser, shorter; default standard)")
+    p.add_argument("--steps", type=int, default=None, metavar="N", help="posterior: chain steps kept (standard 3000)")
+    p.add_argument("--burn", type=int, default=None, metavar="N", help="posterior: burn-in steps (standard 1000)")
+    p.add_argument("--walkers", type=int, default=None, metavar="N", help="posterior: walkers (default max(48, 4 ndim))")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="posterior: random seed (default 0)")
+    p.add_argument("--validate", default=None, metavar="MODE",
+                   help="posterior: refit without part of the data and score it: leave-one-viscosity-out, "
+                        "leave-one-donor-out, angle-to-frequency")
+    p.add_argument("--bootstrap", type=int, default=0, metavar="N",
+                   help="posterior: N donor-bootstrap refits (maximum a posteriori) to compare with the posterior's widths")
+    p.add_argument("--out", metavar="CELL.json|DIR", default="rbcshear-out",
+                   help="posterior: the cell file (a path ending in .json; figures beside it) or a folder for "
+                        "cell.json and the figures; least squares: the figure folder (default rbcshear-out)")
     p.add_argument("--no-figures", action="store_true", help="do not write figures")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=run_infer, printer=print_infer)
@@ -169,6 +198,32 @@ def _check(args):
 
 
 def run_infer(args) -> dict:
+    from pipeline.experiments.population_inference import choose_inference_method
+
+    method = choose_inference_method(args.method, args.fit, args.coefficients)
+    if method == "posterior":
+        from pipeline.commands.posterior_infer import run_posterior
+        from pipeline.experiments.cell_space import DEFAULT_FIT as FIT, parse_cell_fit
+        from pipeline.experiments.population_inference import VALIDATIONS
+        fit = parse_cell_fit(args.fit if args.fit is not None else FIT)
+        if args.validate is not None and args.validate not in VALIDATIONS:
+            raise ValueError(f"--validate {args.validate!r}: accepted: {', '.join(VALIDATIONS)}")
+        if args.bootstrap < 0:
+            raise ValueError(f"--bootstrap {args.bootstrap}: must be an integer >= 0")
+        return run_posterior(args, fit)
+    for flag, v in (("--validate", args.validate), ("--reduced-volume", args.reduced_volume),
+                    ("--membrane-viscosity", args.membrane_viscosity)):
+        if v is not None:
+            raise ValueError(f"{flag}: a flag of the posterior (--method posterior); least squares fits one cell "
+                             f"of one coefficient set")
+    if args.fit is None:
+        args.fit = DEFAULT_FIT
+    if args.coefficients is None:
+        args.coefficients = "fixed"
+    return run_least_squares(args)
+
+
+def run_least_squares(args) -> dict:
     import sys
 
     from pipeline.budget import refuse_above
@@ -224,6 +279,9 @@ def _figures(args, problem, result, fit):
 
 
 def print_infer(result: dict) -> None:
+    if result.get("method") == "posterior":
+        from pipeline.commands.posterior_infer import print_posterior
+        return print_posterior(result)
     conv = "converged" if result["converged"] else "NOT CONVERGED"
     print(f"infer: {', '.join(result['fit'])} with {result['coefficients']}, potential {result['potential']}; "
           f"{len(result['residuals'])} groups; {conv} ({result['message']}); {result['evaluations']} evaluations, "

@@ -24,6 +24,8 @@ QUANTITY_COLUMNS = {
 }
 SHEAR_RATE_COLUMN = "shear_rate_1_per_s"
 OUTER_VISCOSITY_COLUMN = "eta_o_mPas"
+#: an optional column naming the donor of each row (an integer label)
+DONOR_COLUMN = "donor"
 #: two shear rates belong to one group when they differ by less than this factor (the
 #: digitised abscissae of one nominal rate scatter by a few per cent; nominal rates of a
 #: protocol differ by ≥ 1.4×)
@@ -58,6 +60,8 @@ class Measurements:
     values: np.ndarray
     header: list = field(default_factory=list)
     outer_viscosity_source: str = "column"
+    #: the donor of every row (the column ``donor``), or None where the file names none
+    donor: np.ndarray | None = None
 
     @property
     def name(self) -> str:
@@ -156,8 +160,9 @@ def read_measurements(path, outer_viscosity_mpas: float | None = None) -> Measur
     if np.any(v < lo) or np.any(v > hi):
         raise MeasurementsError(f"{path}: {quantity_col} ranges over {v.min():g} .. {v.max():g}; accepted "
                                 f"{lo:g} .. {hi:g} ({hint})")
+    donor = col.get(DONOR_COLUMN)
     return Measurements(path, quantity, quantity_col, units, long_name, col[SHEAR_RATE_COLUMN],
-                        eta0, col[quantity_col], header, source)
+                        eta0, col[quantity_col], header, source, None if donor is None else donor.astype(int))
 
 
 def _outer_viscosity(path, col, header, given):

@@ -16,6 +16,7 @@ from pipeline.calibration import family_interp as FI
 from pipeline.calibration.family import Node, grid_nodes, node_material, parse_stress_free
 from pipeline.calibration.family_cells import family_coefficient_set, loo_errors
 from pipeline.calibration.family_file import FamilyFileError, read_family, write_family
+from pipeline.resources import shipped_family_file
 from pipeline.calibration.polynomial import PolynomialFit
 from pipeline.calibration.potentials_file import Calibration, write_potentials
 from pipeline.experiments.coefficients import coefficient_set_named, family_cell
@@ -175,7 +176,6 @@ def test_shipped_family_follows_the_measured_trends():
     docs/experiments.md §1: between 0.6 and 0.85 per node pair) and falls with the
     stress-free spheroid's prestress (v_sf 0.9 below the disc); every node's kappa is
     kappa* mu R0^2 at mu = 6 pN/um."""
-    from pipeline.resources import shipped_family_file
     fam = read_family(shipped_family_file())
     n = fam.nodes
     assert np.allclose(n["bending_rigidity"], n["kappa_star"] * 6.0 * 135 / (4 * math.pi))
@@ -195,3 +195,25 @@ def test_shipped_family_follows_the_measured_trends():
         if sf > 0 and disc:
             assert n["barrier_muR0sq"][i] < n["barrier_muR0sq"][disc[0]]
     assert pairs >= 6
+
+
+def test_interpolated_F1_has_one_well_and_the_guard_moves_it_little():
+    """At cells across the shipped family, F1'(a)/a = 2c2 + 3c3 a + 4c4 a^2 stays >= 1/4 of 2c2
+    for every a (one well: the rest shape), and where the guard refitted F1 the curve moved
+    by far less than the family's own leave-one-node-out error of F1."""
+    from pipeline.calibration.family_cells import SINGLE_WELL_MARGIN
+    fam = read_family(shipped_family_file())
+    loo = loo_errors(fam)["F1"]["max_abs"]
+    refits = 0
+    for ks in (0.0016, 0.0031, 0.006):
+        for vs in (0.58, 0.64, 0.70):
+            for sf in (None, vs + 0.5 * (0.9 - vs)):
+                cs = family_coefficient_set(fam, ks, sf, vs)
+                c2, c3, c4 = (dict(zip(cs.F1.powers, cs.F1.values)).get(k, 0.0) for k in (2, 3, 4))
+                least = 2 * c2 - 9 * c3 ** 2 / (16 * c4)
+                assert c2 > 0 and c4 > 0 and least >= SINGLE_WELL_MARGIN * 2 * c2 * (1 - 1e-6), (ks, sf, vs)
+                well = cs.meta["F1_single_well"]
+                if well["refit"]:
+                    refits += 1
+                    assert well["converged"] and well["rms_change"] < loo / 10, well
+    assert refits >= 1          # the default cell (disc, V* 0.64) needs it: the guard is exercised

@@ -100,7 +100,8 @@ def test_infer_command_json_figures_and_errors(tmp_path, capsys):
             for z in rng.standard_normal(5)]
     data = _write(tmp_path / "f.csv", rows, header="f_over_shear_rate")
     out = tmp_path / "figs"
-    code = main(["infer", "--data", str(data), "--fit", "eta_mb", "--out", str(out), "--json"])
+    code = main(["infer", "--method", "least-squares", "--data", str(data), "--fit", "eta_mb", "--out", str(out),
+                 "--json"])
     res = json.loads(capsys.readouterr().out)
     assert code == 0
     assert set(res) >= {"parameters", "correlation", "chi2", "dof", "chi2_per_dof", "residuals",

@@ -240,7 +240,7 @@ def test_a_utf8_bom_is_read_like_the_file_without_it(tmp_path):
 def test_a_fit_that_cannot_depend_on_its_parameters_is_undetermined(capsys):
     """`infer --eta-in 1e9`: nothing tank-treads; it reported "converged", standard error 0
     and zero-width intervals. Now: no finite error bar, not converged, exit status 1."""
-    assert main(["infer", "--data", str(FISCHER), "--eta-in", "1e9", "--no-figures", "--json",
+    assert main(["infer", "--method", "least-squares", "--data", str(FISCHER), "--eta-in", "1e9", "--no-figures", "--json",
                  "--max-evaluations", "2", "--scan-points", "1", "--starts", "1"]) == 1
     captured = capsys.readouterr()
     out = json.loads(captured.out)
