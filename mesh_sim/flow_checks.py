@@ -15,7 +15,10 @@ in their own shape; "stiff" means the capillary number Ca = η0 γ̇ R/μ is sma
   (1981) (their E_s is the surface *shear* modulus) and the inclination π/4; the network's
   moduli (spec 2.2): G_s = μ, K_s = 2μ + k_d (bonds plus local area),
   ν_s = (K_s − G_s)/(K_s + G_s) — with k_d = μ, ν_s = ½ and D = (25/12) Ca;
-- :func:`dissipation`: without flow Σ F_i·u_i = −dE/dt and E never rises.
+- :func:`dissipation`: without flow Σ F_i·u_i = −dE/dt and E never rises;
+- :func:`quadrature_errors`: the single layer on a sphere against its closed forms
+  (translation u = 2Rf/3η, rigid rotation u = Ω × x, a uniform pressure u = 0), and
+  :func:`convergence_order`, the fitted order of an error in h ∝ N^(−1/2).
 """
 from __future__ import annotations
 
@@ -27,11 +30,11 @@ from .energy import EnergyModel
 from .flow_run import FlowSettings, MembraneDynamics, integrate_flow
 from .flow_shape import BodyFrameTracker
 from .mesh import sphere_mesh
-from .stokes import StokesFlow
+from .stokes import StokesFlow, vertex_areas_normals
 from .stokes_double import make_flow
 
 __all__ = ["R_CELL_UM", "shell", "ellipsoid_fit", "rigid_rotation", "jeffery_quarter_period",
-           "taylor_prediction", "taylor_deformation", "dissipation"]
+           "taylor_prediction", "taylor_deformation", "dissipation", "quadrature_errors", "convergence_order"]
 
 #: the RBC's R0 = (S/4π)^{1/2} for S = 135 μm² (spec 0)
 R_CELL_UM = math.sqrt(135.0 / (4.0 * math.pi))
@@ -186,3 +189,36 @@ def dissipation(x, model, steps=40, dt=2e-4):
         energies.append(dyn.forces(y)[0])
     return dict(power=power, rates=np.array(rates), steps=np.array([dt, dt / 2, dt / 4]),
                 energies=np.array(energies))
+
+
+def quadrature_errors(n, radius=1.7, eta=0.01):
+    """The single layer of :class:`~mesh_sim.stokes.StokesFlow` on a sphere of N = n
+    vertices and radius ``radius`` (μm) in a fluid of viscosity ``eta`` (Pa·s) against three
+    closed forms: dict of the largest relative errors ``translation`` (uniform traction f:
+    u = 2Rf/(3η), over |u|), ``rotation`` (traction 3ηΩ × x/R: u = Ω × x, over |Ω|R) and
+    ``pressure`` (traction p n: u = 0, over pR/η)."""
+    m = sphere_mesh(n, radius)
+    area, normal = np.zeros(n), np.zeros((n, 3))
+    vertex_areas_normals(m.vertices, m.faces, area, normal)
+    flow = StokesFlow(m.faces, eta)
+    x = m.vertices
+    f = np.array([0.3, -1.0, 0.5])
+    exact = 2.0 * radius * f / (3.0 * eta)
+    e_t = np.abs(flow.disturbance(x, area[:, None] * f) - exact).max() / np.linalg.norm(exact)
+    omega = np.array([0.2, 0.0, 1.0])
+    u = flow.disturbance(x, area[:, None] * 3.0 * eta * np.cross(omega, x) / radius)
+    e_r = np.abs(u - np.cross(omega, x)).max() / (np.linalg.norm(omega) * radius)
+    p = 2.0
+    e_p = np.abs(flow.disturbance(x, p * area[:, None] * normal)).max() / (p * radius / eta)
+    return dict(translation=float(e_t), rotation=float(e_r), pressure=float(e_p))
+
+
+def convergence_order(ns, errors):
+    """The order p of errors ∝ h^p, h ∝ N^(−1/2): −2 × the least-squares log–log slope of
+    |error| against N (NaN with fewer than two finite, non-zero errors). A negative p says
+    the error does not fall with the resolution (another error dominates)."""
+    ns, errors = np.asarray(ns, dtype=float), np.abs(np.asarray(errors, dtype=float))
+    ok = np.isfinite(errors) & (errors > 0) & np.isfinite(ns) & (ns > 0)
+    if ok.sum() < 2:
+        return math.nan
+    return float(-2.0 * np.polyfit(np.log(ns[ok]), np.log(errors[ok]), 1)[0])
