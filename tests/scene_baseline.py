@@ -32,7 +32,7 @@ VOLATILE_PLAN_KEYS = ("cache", "dry_run", "coefficients_source", "path")
 VOLATILE_STAGE_KEYS = ("key", "cached", "status", "seconds")
 #: scenes whose run is long (mesh work); their plans are compared, their numbers only
 #: with --full
-LONG_SCENES = ("calibration_sensitivity",)
+LONG_SCENES = ("calibration_sensitivity", "mesh_flow_vs_reduced", "mesh_flow_transition")
 
 
 def rbcshear(*args, cwd, cache) -> dict:

@@ -109,6 +109,7 @@ def print_run(result: dict) -> None:
 
 def run_handler(args) -> dict | None:
     from pipeline.scenes.scene import bundled_scenes, load_scene
+    from pipeline.scenes.vocabulary import SLOW_COMPUTES
 
     force = tuple(args.force or ())
     if args.all:
@@ -120,7 +121,7 @@ def run_handler(args) -> dict | None:
         items = []
         for path in bundled_scenes():
             scene = load_scene(path, resolution=args.resolution)
-            if scene.compute in ("calibration", "calibration_sensitivity", "family") and not args.include_calibration:
+            if scene.compute in SLOW_COMPUTES and not args.include_calibration:
                 continue
             t1 = time.perf_counter()
             try:
@@ -195,7 +196,7 @@ def print_cache_list(result) -> None:
 
 
 #: the stage names a plan gives (pipeline.scenes.build_stages), and so the names entries carry
-STAGE_NAMES = ("calibration", "comparison", "family", "ks_closed_form", "lock_window", "outputs", "population",
+STAGE_NAMES = ("calibration", "comparison", "family", "flow_checks", "flow_mesh", "flow_reduced", "ks_closed_form", "lock_window", "outputs", "population",
                "population_calibrated", "population_fixed_fits", "potentials",
                "return_map", "sensitivity", "snapshot", "sweep", "sweep_calibrated", "sweep_down", "sweep_fixed_fits",
                "sweep_up", "tank_treading", "tank_treading_calibrated", "tank_treading_fixed_fits",
@@ -228,9 +229,9 @@ def register(sub) -> None:
     p.add_argument("--force", action="append", metavar="STAGE",
                    help="recompute STAGE and what depends on it (repeatable)")
     p.add_argument("--all", action="store_true",
-                   help="run every bundled scene (except the calibration)")
+                   help="run every bundled scene (except the calibration and the other mesh-work scenes)")
     p.add_argument("--include-calibration", action="store_true",
-                   help="with --all: also the calibration scene (mesh work)")
+                   help="with --all: also the calibration and the other mesh-work scenes (minutes each)")
     p.add_argument("--resolution", choices=["default", "full"], default=None,
                    help="override sweep.resolution (full: the larger grids)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")

@@ -14,6 +14,7 @@ from pipeline.calibration.comparison import finite_or_none as _finite
 from pipeline.results import coefficient_set_from_tree, coefficient_set_tree
 from pipeline.scenes.figure_style import pyplot, regime_scatter, save_scene_figure, theta_fraction, wrap_angle
 from pipeline.scenes.figures_experiments import fig_population, fig_tank_treading, fig_thresholds
+from pipeline.scenes.figures_flow import FLOW_FIGURES
 from pipeline.scenes.figures_paper import fig_effective_force, fig_phase_lag_scene
 from pipeline.scenes.figures_sweeps import (fig_branches, fig_map_values, fig_phase_lag, fig_regime_map,
                                             fig_rotation_number, fig_staircase_frequencies, fig_swinging,
@@ -331,6 +332,8 @@ def draw_figures(ctx, folder: Path, written: list) -> None:
         fig_effective_force(ctx, folder, written)
     elif c == "phase_lag":
         fig_phase_lag_scene(ctx, folder, written)
+    elif c in FLOW_FIGURES:
+        FLOW_FIGURES[c](ctx, folder, written)
 
 
 __all__ = ["draw_figures"]

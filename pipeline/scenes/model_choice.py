@@ -14,7 +14,8 @@ from pathlib import Path
 
 from pipeline import units as U
 from pipeline.scenes.schema import Checker, check_axis_range, show_value
-from pipeline.scenes.vocabulary import (COEFFICIENT_KINDS, DEFAULT_AXES, EXPERIMENT_COMPUTES, MESH_COMPUTES,
+from pipeline.scenes.vocabulary import (COEFFICIENT_KINDS, DEFAULT_AXES, EXPERIMENT_COMPUTES, FLOW_COMPUTES,
+                                        MESH_COMPUTES,
                                         MESH_DATA_COMPUTES, MODEL_KINDS, POTENTIALS, SHIPPED_CALIBRATION,
                                         SWEEP_PARAMETERS)
 
@@ -61,6 +62,9 @@ class ModelSpec:
     @property
     def detail(self) -> str:
         if self.kind == "mesh":
+            if "Stokes flow" in self.why:
+                return ("membrane mesh in Stokes flow (boundary integrals, docs/flow.md)"
+                        + ("; beside the deformable reduced model of its potentials file" if self.coefficients_file else ""))
             if self.coefficients_file:
                 return "membrane mesh: its force–length data from a potentials file (no dynamics)"
             return "membrane mesh (calibration; no dynamics)"
@@ -105,9 +109,9 @@ def choose_model(c: Checker, raw: dict, compute: str, axes: list) -> ModelSpec:
     requested = c.string(m, "kind", "model", "auto", choices=MODEL_KINDS)
     swept = {a.parameter for a in axes}
 
-    if compute in MESH_COMPUTES:
+    if compute in MESH_COMPUTES or compute == "mesh_flow_checks":
         return _mesh_model(c, m, ph, compute, requested)
-    if compute in MESH_DATA_COMPUTES:
+    if compute in MESH_DATA_COMPUTES or compute in FLOW_COMPUTES:
         return _mesh_data_model(c, m, ph, compute, requested)
     vary = task_vary(raw, compute)
     kind, why = _choose_kind(c, m, ph, compute, axes, requested, vary)
@@ -128,8 +132,9 @@ def _mesh_model(c: Checker, m: dict, ph: dict, compute: str, requested: str) -> 
         c.fail("physical", f"compute = \"{compute}\" takes no [physical] inputs")
     if requested != "auto":
         c.fail("model.kind", f"compute = \"{compute}\" uses the membrane mesh; leave kind = \"auto\"")
-    return ModelSpec(kind="mesh", requested=requested,
-                     why=f"compute = \"{compute}\": the membrane mesh regenerates the coefficients")
+    why = ("the membrane mesh in Stokes flow against closed forms" if compute in FLOW_COMPUTES
+           else "the membrane mesh regenerates the coefficients")
+    return ModelSpec(kind="mesh", requested=requested, why=f"compute = \"{compute}\": {why}")
 
 
 def _mesh_data_model(c: Checker, m: dict, ph: dict, compute: str, requested: str) -> ModelSpec:
@@ -154,9 +159,11 @@ def _mesh_data_model(c: Checker, m: dict, ph: dict, compute: str, requested: str
         c.fail("model.coefficients_file", "goes with coefficients = \"file\"")
     else:
         path = str(SHIPPED_CALIBRATION)
+    why = ("the membrane mesh in Stokes flow beside the deformable reduced model calibrated from it "
+           "(the potentials file)" if compute in FLOW_COMPUTES
+           else "the mesh's force–length data stored in the potentials file (no dynamics)")
     return ModelSpec(kind="mesh", requested=requested, coefficients=coeff, coefficients_file=path,
-                     why=f"compute = \"{compute}\": the mesh's force–length data stored in the potentials "
-                         f"file (no dynamics)")
+                     why=f"compute = \"{compute}\": {why}")
 
 
 def task_vary(raw: dict, compute: str) -> str | None:

@@ -17,6 +17,7 @@ from pipeline import units as U
 from pipeline.cache import Cache, code_hash, stage_key
 from pipeline.calibration.options import CALIBRATION_CODE
 from pipeline.scenes.family_scene import FAMILY_CODE, family_stage_params
+from pipeline.scenes.flow_scenes import FLOW_CODE, FLOW_REDUCED_CODE, FLOW_STAGE_BUILDERS
 from pipeline.scenes.schema import Axis
 from pipeline.scenes.stage_specs import FIGURE_STAGE_BUILDERS, StageSpec, potentials_stage, sweep_stage_params
 from pipeline.scenes.vocabulary import EXPERIMENT_COMPUTES
@@ -74,10 +75,14 @@ CODE_MODULES = {
     "tank_treading": _CORE + (*_SWEEPS, "pipeline.experiments.cell",
                               "pipeline.experiments.predictions") + _PIPE,
     "population": _CORE + (*_SEARCHES, *_SWEEPS, "pipeline.experiments.*") + _PIPE,
+    "mesh_flow_checks": FLOW_CODE + _PIPE,
+    "flow_mesh": FLOW_CODE + _PIPE,
+    "flow_reduced": _CORE + _SEARCHES + FLOW_REDUCED_CODE + _PIPE,
     "stretch_snapshot": ("mesh_sim.*", "pipeline.calibration.potentials_file", "pipeline.scenes.stages_paper") + _PIPE,
     "outputs": ("pipeline.scenes.report", "pipeline.scenes.report_paper", "pipeline.scenes.figures",
                 "pipeline.scenes.figure_style", "pipeline.scenes.figures_paper",
                 "pipeline.scenes.figures_sweeps", "pipeline.scenes.figures_experiments", "pipeline.scenes.output_folder",
+                "pipeline.scenes.figures_flow", "pipeline.scenes.flow_scenes",
                 "pipeline.outputs") + _PIPE,
 }
 
@@ -421,7 +426,8 @@ _STAGE_BUILDERS = {
     "trajectory": _trajectory_stages, "staircase": _sweep_stages, "phase_diagram": _sweep_stages,
     "transitions": _transitions_stages, "lock_window": _lock_window_stages, "return_map": _return_map_stages,
     "comparison": _comparison_stages, "thresholds": _thresholds_stages,
-    "tank_treading": _tank_treading_stages, "population": _population_stages, **FIGURE_STAGE_BUILDERS}
+    "tank_treading": _tank_treading_stages, "population": _population_stages, **FIGURE_STAGE_BUILDERS,
+    **FLOW_STAGE_BUILDERS}
 
 
 def make_plan(scene: Scene, cache=None, force=()) -> Plan:

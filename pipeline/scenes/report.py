@@ -1,8 +1,6 @@
-"""The key numbers of a scene (what a report, ``--json`` and the summary lead with, per
-compute kind: :func:`key_numbers`) and the Markdown report (:func:`report_text`).
-
-Frequencies are rotations (changes of π) per unit γ̇t ("per γ̇") unless named ``_hz``
-(per second, where γ̇ in s⁻¹ is known) or ``_per_tau``.
+"""The key numbers of a scene (what a report, ``--json`` and the summary lead with, per compute
+kind: :func:`key_numbers`) and the Markdown report (:func:`report_text`). Frequencies are rotations
+(changes of π) per unit γ̇t ("per γ̇") unless named ``_hz`` (per second, γ̇ in s⁻¹ known) or ``_per_tau``.
 """
 from __future__ import annotations
 
@@ -16,6 +14,7 @@ from pipeline import __version__
 from pipeline.calibration.comparison import finite_or_none as _finite
 from pipeline.results import coefficient_set_from_tree
 from pipeline.scenes.family_scene import family_numbers
+from pipeline.scenes.flow_scenes import FLOW_NUMBERS, flow_report_lines
 from pipeline.scenes.plan import units_used
 from pipeline.scenes.report_paper import PAPER_NUMBERS
 from pipeline.units import shear_rate_per_s
@@ -332,7 +331,7 @@ _KEY_NUMBERS = {
     "lock_window": _lock_window_numbers,
     "return_map": _return_map_numbers,
     "calibration": _calibration_numbers,
-    "family": family_numbers,
+    "family": family_numbers, **FLOW_NUMBERS,
     "calibration_sensitivity": _calibration_sensitivity_numbers,
     "comparison": _comparison_numbers,
     "thresholds": _thresholds_numbers,
@@ -507,14 +506,14 @@ def report_text(ctx, files: list) -> str:
     elif scene.compute == "tank_treading":
         lines += tank_treading_tables(key_numbers(ctx))
     else:
-        lines += _md_numbers(key_numbers(ctx))
+        lines += (flow_report_lines(key_numbers(ctx), scene.compute) if scene.compute in FLOW_NUMBERS
+                  else _md_numbers(key_numbers(ctx)))
     lines += ["", "## Files", ""] + [f"- `{f}`" for f in files]
     lines += ["", "## Stages", "", "| stage | cache key | why |", "|---|---|---|"]
     lines += [f"| {s.name} | `{s.key[:12]}` | {s.why} |" for s in plan.stages]
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["regime_labels", "staircase_numbers", "hysteresis_numbers", "key_numbers",
-           "sensitivity_rows", "sensitivity_numbers", "calibration_choice", "coexistence",
-           "report_text", "experiment_stages", "tank_treading_numbers", "tank_treading_tables",
-           "PREDICTED"]
+__all__ = ["regime_labels", "staircase_numbers", "hysteresis_numbers", "key_numbers", "sensitivity_rows",
+           "sensitivity_numbers", "calibration_choice", "coexistence", "report_text", "experiment_stages",
+           "tank_treading_numbers", "tank_treading_tables", "PREDICTED"]

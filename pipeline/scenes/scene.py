@@ -65,7 +65,8 @@ def load_scene(path, resolution: str | None = None) -> Scene:
     top = ("name", "summary", "figure", "compute", "model", "physical", "accuracy", "sweep",
            "trajectory", "transitions", "lock_window", "return_map", "calibration",
            "calibration_sensitivity", "comparison", "thresholds", "tank_treading", "population",
-           "effective_force", "phase_lag", "family", "data", "output")
+           "effective_force", "phase_lag", "family", "mesh_flow_checks", "mesh_flow_vs_reduced",
+           "mesh_flow_transition", "data", "output")
     c.keys(raw, "", top)
     name = c.string(raw, "name", "", path.stem)
     if not re.fullmatch(r"[A-Za-z0-9_.\-]+", name):
@@ -75,7 +76,8 @@ def load_scene(path, resolution: str | None = None) -> Scene:
     compute = c.string(raw, "compute", "", required=True, choices=COMPUTE_KINDS)
     for section in ("trajectory", "transitions", "lock_window", "return_map", "calibration",
                     "calibration_sensitivity", "comparison", "thresholds", "tank_treading", "population",
-                    "effective_force", "phase_lag", "family"):
+                    "effective_force", "phase_lag", "family", "mesh_flow_checks", "mesh_flow_vs_reduced",
+                    "mesh_flow_transition"):
         if section in raw and section != compute:
             c.fail(section, f"[{section}] applies only to compute = \"{section}\" "
                             f"(this scene computes {show_value(compute)})")

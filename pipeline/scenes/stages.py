@@ -24,6 +24,7 @@ from pipeline.progress import progress_bar, progress_enabled
 from pipeline.results import coefficient_set_tree, to_tree
 from pipeline.scenes.context import Context
 from pipeline.scenes.family_scene import run_family
+from pipeline.scenes.flow_scenes import FLOW_RUNNERS
 from pipeline.scenes.models import (ModelFactory, grid_points, make_accuracy, make_map_settings,
                                     physical_frequencies, point_params)
 from pipeline.scenes.stages_experiments import EXPERIMENT_RUNNERS
@@ -443,7 +444,8 @@ RUNNERS = {"potentials": _run_potentials, "calibration": _run_calibration, "fami
            "trajectory": _run_trajectory, "sweep": _run_sweep,
            "ks_closed_form": _run_ks_closed_form, "transitions": _run_transitions,
            "lock_window": _run_lock_window, "return_map": _run_return_map,
-           "comparison": _run_comparison, "outputs": _run_outputs, **EXPERIMENT_RUNNERS, **PAPER_RUNNERS}
+           "comparison": _run_comparison, "outputs": _run_outputs, **EXPERIMENT_RUNNERS, **PAPER_RUNNERS,
+           **FLOW_RUNNERS}
 
 
 __all__ = ["sweep_tree", "AFTER_CHUNK", "compare_fallback", "RUNNERS"]

@@ -10,9 +10,11 @@ import numpy as np
 from pipeline.budget import MAX_TRAJECTORY_TIME
 from pipeline.experiments.population import DISTRIBUTIONS, MAX_NORMAL_SPREAD, parse_spread
 from pipeline.scenes.family_scene import family_task
+from pipeline.scenes.flow_scenes import FLOW_TASKS
 from pipeline.scenes.model_choice import ModelSpec
 from pipeline.scenes.schema import Checker, check_axis_range, parse_bracket, parse_ratio, show_value
-from pipeline.scenes.vocabulary import (EXPERIMENT_COMPUTES, EXPORT_FORMATS, F2_CONSTRUCTIONS, MESH_COMPUTES,
+from pipeline.scenes.vocabulary import (EXPERIMENT_COMPUTES, EXPORT_FORMATS, F2_CONSTRUCTIONS, FLOW_COMPUTES,
+                                        MESH_COMPUTES,
                                         MESH_PRESETS, PHI90_BRANCHES, SWEEP_PARAMETERS)
 
 
@@ -28,7 +30,8 @@ def parse_task(c: Checker, raw, compute, model: ModelSpec, axes, continuation, a
     if compute == "phase_diagram" and len(axes) != 2:
         c.fail("sweep.x" if not axes else "sweep.y",
                "compute = \"phase_diagram\" needs two sweep axes, [sweep.x] and [sweep.y]")
-    if compute in ("trajectory", "lock_window", "return_map", "effective_force") + MESH_COMPUTES and axes:
+    if compute in ("trajectory", "lock_window", "return_map", "effective_force") + MESH_COMPUTES + FLOW_COMPUTES \
+            and axes:
         c.fail("sweep", f"compute = \"{compute}\" takes no [sweep]")
     if continuation != "none":
         if not sweeping:
@@ -195,7 +198,7 @@ def _phase_lag_task(c: Checker, t: dict, p: str, model: ModelSpec, axes: list, a
 _TASKS = {"trajectory": _trajectory_task, "effective_force": _effective_force_task, "phase_lag": _phase_lag_task, "transitions": _transitions_task, "lock_window": _lock_window_task,
           "return_map": _return_map_task, "calibration": _calibration_task,
           "calibration_sensitivity": _calibration_sensitivity_task, "comparison": _comparison_task,
-          "family": family_task}
+          "family": family_task, **FLOW_TASKS}
 
 
 #: default outer viscosities of a threshold curve (mPa·s): the range of the experiments

@@ -33,7 +33,8 @@ DATA_DIR = shipped_data_dir()
 
 COMPUTE_KINDS = ("trajectory", "staircase", "phase_diagram", "transitions", "lock_window",
                  "return_map", "calibration", "calibration_sensitivity", "comparison",
-                 "thresholds", "tank_treading", "population", "effective_force", "phase_lag", "family")
+                 "thresholds", "tank_treading", "population", "effective_force", "phase_lag", "family",
+                 "mesh_flow_checks", "mesh_flow_vs_reduced", "mesh_flow_transition")
 
 
 #: the paper the bundled scenes reproduce has this many figures; a scene's ``figure`` names
@@ -46,6 +47,14 @@ MESH_COMPUTES = ("calibration", "calibration_sensitivity", "family")
 #: the computes that read the mesh's data from a potentials file (model kind "mesh", no
 #: dynamics; the effective force may stretch the file's rest mesh once for its snapshot)
 MESH_DATA_COMPUTES = ("effective_force",)
+#: the computes that move the membrane mesh in Stokes flow (issue 22, docs/flow.md): the
+#: closed-form checks (model kind "mesh", no coefficients), and the mesh beside the reduced
+#: model calibrated from the same mesh (model kind "mesh" with a potentials file)
+FLOW_COMPUTES = ("mesh_flow_checks", "mesh_flow_vs_reduced", "mesh_flow_transition")
+#: the computes a plain ``rbcshear run --all`` leaves out (minutes of mesh work each; they
+#: run with ``--include-calibration``)
+SLOW_COMPUTES = ("calibration", "calibration_sensitivity", "family", "mesh_flow_vs_reduced",
+                 "mesh_flow_transition")
 #: the computes in the experiment's terms: they vary η0 (and γ̇) themselves, in physical units
 EXPERIMENT_COMPUTES = ("thresholds", "tank_treading", "population")
 
@@ -110,7 +119,7 @@ DEFAULT_AXES = (1.0, 0.25, 1.0)
 
 __all__ = ["REPO_ROOT", "BUNDLED_SCENES_DIR", "SHIPPED_CALIBRATION", "DATA_DIR", "EXPERIMENT_COMPUTES",
            "COMPUTE_KINDS",
-           "MESH_COMPUTES", "MESH_DATA_COMPUTES", "PAPER_FIGURES", "MODEL_KINDS", "POTENTIALS", "PHI90_BRANCHES",
+           "MESH_COMPUTES", "MESH_DATA_COMPUTES", "FLOW_COMPUTES", "SLOW_COMPUTES", "PAPER_FIGURES", "MODEL_KINDS", "POTENTIALS", "PHI90_BRANCHES",
            "F2_CONSTRUCTIONS", "MESH_PRESETS", "COEFFICIENT_KINDS", "CONTINUATIONS",
            "SPACINGS", "RESOLUTIONS", "FIGURE_FORMATS", "EXPORT_FORMATS",
            "SWEEP_PARAMETERS", "PLOTS", "ACCURACY_KEYS", "METHODS", "DEFAULT_AXES",

@@ -23,7 +23,7 @@ from pipeline.cli import main  # noqa: E402
 
 BASE = json.loads(BASELINE.read_text())
 QUICK = ("return_map_1to1", "trajectories_F0", "physical_units", "lock_window_1to1",
-         "deformable_phase_lag")
+         "deformable_phase_lag", "mesh_flow_checks")
 RTOL = 1e-6
 #: key numbers that hash the source code (as cache keys do): they change with any edit of
 #: the code they hash, by design, so they are not behaviour
