@@ -7,7 +7,11 @@
    N = 578 and 2562 (and 10 242 with --big, compiled only beyond 2562 unless --big);
 2. Heun steps per second of the RBC in flow at N = 578 (two velocity evaluations a step,
    each a force, a Stokeslet sum and the area tension's sum), and the wall time of a run
-   over one tank-treading period at τ = 1 Pa (strain ≈ 1/(f/γ̇)).
+   over one tank-treading period at τ = 1 Pa (strain ≈ 1/(f/γ̇));
+3. (--steps) Heun steps per second of a shell in shear (λ = 1, held area and volume) at
+   N = 578, 2562 and 10 242 with the compiled sum against the same step with the NumPy sum,
+   in one run (a shell of the RBC's area stands for the RBC: a step's cost depends on N
+   only, and the rest state of 10 242 vertices would take minutes to build).
 
 Medians over repeats after compilation; the machine is shared (its load average is printed).
 fmm3dpy (a fast multipole method) would beat the O(N²) sum beyond a crossover of a few
@@ -29,7 +33,7 @@ import numpy as np  # noqa: E402
 from machine import describe  # benchmarks/machine.py
 
 from mesh_sim.mesh import sphere_mesh  # noqa: E402
-from mesh_sim.stokes import (stokeslet_sum, stokeslet_sum_numpy, stokeslet_sum_serial,  # noqa: E402
+from mesh_sim.stokes import (StokesFlow, stokeslet_sum, stokeslet_sum_numpy, stokeslet_sum_serial,  # noqa: E402
                              vertex_areas_normals)
 
 
@@ -73,11 +77,57 @@ def flow_steps(n=578, strain=2.0):
     return rep
 
 
+class NumpyStokesFlow(StokesFlow):
+    """StokesFlow with the NumPy direct sum (the reference the compiled kernel is timed against)."""
+
+    def disturbance(self, x, force, out=None):
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        vertex_areas_normals(x, self.faces, self._area, self._normal)
+        u = stokeslet_sum_numpy(x, force, self._area, self._normal, self.scale)
+        if out is not None:
+            out[:] = u
+            return out
+        return u
+
+
+def step_rates(ns, numpy_steps=1, max_seconds=3.0):
+    """[(N, compiled steps/s, NumPy steps/s)] of fixed Heun steps (Δt = 1e-4 s at γ̇ = 100/s)."""
+    from mesh_sim.flow_checks import shell
+    from mesh_sim.flow_run import MembraneDynamics
+
+    def rate(dyn, x, most):
+        y, k, t0 = x.copy(), 0, time.perf_counter()
+        while k < most and (k == 0 or time.perf_counter() - t0 < max_seconds):
+            k1 = dyn.velocity(y)
+            k2 = dyn.velocity(y + 1e-4 * k1)
+            y = y + 0.5e-4 * (k1 + k2)
+            k += 1
+        return k / (time.perf_counter() - t0)
+
+    rows = []
+    for n in ns:
+        x, model = shell(n)
+        fast = MembraneDynamics(model, StokesFlow(model.faces, 0.01, shear_rate=100.0))
+        slow = MembraneDynamics(model, NumpyStokesFlow(model.faces, 0.01, shear_rate=100.0))
+        fast.velocity(x)                                   # compile
+        rows.append((n, rate(fast, x, 10_000), rate(slow, x, numpy_steps)))
+    return rows
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repeats")
     ap.add_argument("--big", action="store_true", help="also N = 10242 (NumPy too)")
+    ap.add_argument("--steps", action="store_true",
+                    help="only the steps-per-second table at N = 578, 2562, 10242 (compiled against NumPy)")
     a = ap.parse_args()
+    if a.steps:
+        print(f"machine: {describe()}; numba threads {numba.get_num_threads()}; load {os.getloadavg()[0]:.1f}\n")
+        print("| N | compiled (steps/s) | NumPy sum (steps/s) | speed-up |\n|---:|---:|---:|---:|")
+        for n, fast, slow in step_rates([578, 2562, 10242]):
+            print(f"| {n} | {fast:.3g} | {slow:.3g} | {fast / slow:.0f} |", flush=True)
+        print(f"\nload after: {os.getloadavg()[0]:.1f}")
+        return
     repeats = 3 if a.quick else 9
     print(f"machine: {describe()}; numba threads {numba.get_num_threads()}; load {os.getloadavg()[0]:.1f}\n")
     ns = [578, 2562] + ([10242] if a.big else [])
