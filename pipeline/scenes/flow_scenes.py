@@ -17,7 +17,8 @@
 Units: shear stress τ = η0γ̇ in Pa, γ̇* = τ/(μ/R0) (μ/R0 = 1.83 Pa), viscosities in mPa·s,
 strain γ̇t, angles in degrees in ``*_deg`` keys and rad in ``*_rad`` keys, frequencies in
 rotations of π per unit strain (``*_per_gamma``). The mesh work is imported lazily: only a
-stage that is not cached needs it.
+stage that is not cached needs it. With a Dask scheduler (``rbcshear run --scheduler``) every
+mesh run is one task (:func:`mesh_flow_point`), the same numbers as locally.
 """
 from __future__ import annotations
 
@@ -35,7 +36,7 @@ from pipeline.scenes.stage_specs import StageSpec
 from pipeline.scenes.vocabulary import DATA_DIR
 
 __all__ = ["FLOW_CODE", "FLOW_REDUCED_CODE", "FLOW_TASKS", "FLOW_STAGE_BUILDERS", "FLOW_RUNNERS",
-           "FLOW_NUMBERS", "MU_OVER_R0_PA", "run_flow_checks", "run_flow_mesh", "run_flow_reduced", "flow_numbers",
+           "FLOW_NUMBERS", "MU_OVER_R0_PA", "run_flow_checks", "run_flow_mesh", "mesh_flow_point", "run_flow_reduced", "flow_numbers",
            "flow_report_lines", "regime_of_stress"]
 
 #: μ/R0 in Pa (spec 0): τ = γ̇* μ/R0
@@ -206,21 +207,58 @@ def _mesh_point(res, case) -> dict:
     return to_tree(out)
 
 
-def run_flow_mesh(ctx, stage):
-    """The mesh runs: every (λ, τ) of the task, one resolution each (the estimate of the
-    numerical error is ``rbcshear flow``'s two-resolution study, docs/flow.md §4)."""
+def mesh_flow_point(tau, lam, strain, n) -> dict:
+    """One mesh run at τ (Pa), λ, strain and N: its results tree (a local call or one Dask
+    task; the same deterministic computation wherever it runs)."""
     # lazy: as above
     from pipeline.flow_study import run_flow_case
+    case = _case(tau, lam, strain, n)
+    return _mesh_point(run_flow_case(case, keep_every=math.inf), case)
+
+
+def _on_cluster(address, jobs, step) -> list:
+    """The jobs [(τ, λ, strain, N)] as tasks on the Dask scheduler at ``address``, in order."""
+    # lazy: dask.distributed is an optional extra, needed only with --scheduler
+    from distributed import as_completed
+    from pipeline.sweeps.executors import DaskExecutor  # lazy: as above
+    executor = DaskExecutor(address)
+    try:
+        client = executor.client()
+        futures = {client.submit(mesh_flow_point, *job, pure=False): i for i, job in enumerate(jobs)}
+        out = [None] * len(jobs)
+        for fut in as_completed(list(futures)):
+            try:
+                out[futures[fut]] = fut.result()
+            except Exception as exc:  # raised on a worker: say where, in one line
+                raise ValueError(f"--scheduler {executor.address!r}: a mesh run failed on a worker "
+                                 f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
+                                 f"every worker needs this version of rbcshear installed") from exc
+            step()
+        return out
+    finally:
+        executor.close()
+
+
+def run_flow_mesh(ctx, stage):
+    """The mesh runs: every (λ, τ) of the task, one resolution each (the estimate of the
+    numerical error is ``rbcshear flow``'s two-resolution study, docs/flow.md §4), one after
+    the other here or as tasks on a Dask cluster (``rbcshear run --scheduler ADDRESS``)."""
     p = stage.params
-    pairs = [(lam, tau) for lam in p["viscosity_ratios"] for tau in p["shear_stresses_Pa"]]
-    bar = progress_bar(len(pairs), "mesh in flow", ctx.progress)
-    points = {}
-    for i, (lam, tau) in enumerate(pairs):
-        case = _case(tau, lam, p["strain"], p["vertices"])
-        points[f"point_{i}"] = _mesh_point(run_flow_case(case, keep_every=math.inf), case)
-        bar.update(1)
-    bar.close()
-    return {"points": points, "parameters": _params_tree(p)}, {}, None
+    jobs = [(tau, lam, p["strain"], p["vertices"]) for lam in p["viscosity_ratios"] for tau in p["shear_stresses_Pa"]]
+    bar = progress_bar(len(jobs), "mesh in flow", ctx.progress)
+    try:
+        if ctx.scheduler:
+            trees = _on_cluster(ctx.scheduler, jobs, lambda: bar.update(1))
+        else:
+            trees = []
+            for job in jobs:
+                trees.append(mesh_flow_point(*job))
+                bar.update(1)
+    finally:
+        bar.close()
+    points = {f"point_{i}": t for i, t in enumerate(trees)}
+    return {"points": points, "parameters": _params_tree(p),
+            "where": "dask " + str(ctx.scheduler) if ctx.scheduler else "local"}, {}, None
 
 
 def _summary(c, gstar) -> dict:

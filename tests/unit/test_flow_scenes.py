@@ -109,3 +109,46 @@ def test_run_all_leaves_the_slow_mesh_scenes_to_include_calibration(tmp_path, mo
     assert main(["run", "--all", "--dry-run", "--include-calibration", "--json"]) in (0, None)
     names = {s["scene"] for s in json.loads(capsys.readouterr().out)["scenes"]}
     assert {"mesh_flow_vs_reduced", "mesh_flow_transition", "calibration"} <= names
+
+
+def test_mesh_runs_on_a_dask_scheduler_equal_the_local_ones(tmp_path, monkeypatch):
+    """--scheduler: the mesh runs are tasks on the cluster (one in-process worker here, so the
+    test takes one core); the trajectories are the same numbers, the stage keys the same."""
+    pytest.importorskip("distributed")
+    from distributed import Client, LocalCluster
+
+    from pipeline.cache import Cache
+    from pipeline.commands.scenes import run_scene
+    scene = tmp_path / "vs.toml"
+    scene.write_text('name = "vs"\ncompute = "mesh_flow_vs_reduced"\n[mesh_flow_vs_reduced]\n'
+                     'shear_stresses_Pa = [1.0, 2.0]\nstrain = 10.0\nvertices = 110\n'
+                     '[output]\nfolder = "out"\nformats = []\nreport = false\n')
+    monkeypatch.chdir(tmp_path)
+    local = run_scene(scene, cache=Cache(tmp_path / "c1"), progress=False, log=None)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None,
+                      silence_logs=40) as cluster, Client(cluster) as client:
+        remote = run_scene(scene, cache=Cache(tmp_path / "c2"), progress=False, log=None,
+                           scheduler=client.scheduler.address)
+    assert [s["key"] for s in local["stages"]] == [s["key"] for s in remote["stages"]]
+    import h5py
+    with h5py.File(tmp_path / "out/vs_results.h5") as fh:       # the second run's: on the cluster
+        assert fh["stages/flow_mesh"].attrs["where"].startswith("dask tcp://") or \
+            fh["stages/flow_mesh"].attrs["where"].startswith("dask inproc://")
+    drop = ("wall_s",)
+
+    def same(a, b):
+        return {k: v for k, v in a.items() if k not in drop} == {k: v for k, v in b.items() if k not in drop}
+    for p, q in zip(local["summary_numbers"]["points"], remote["summary_numbers"]["points"]):
+        assert same(p["mesh"], q["mesh"]) and p["reduced_long_run"] == q["reduced_long_run"]
+
+
+def test_an_unreachable_scheduler_is_one_clear_error(tmp_path, monkeypatch):
+    pytest.importorskip("distributed")
+    from pipeline.cache import Cache
+    from pipeline.commands.scenes import run_scene
+    scene = tmp_path / "vs.toml"
+    scene.write_text('name = "vs"\ncompute = "mesh_flow_vs_reduced"\n[mesh_flow_vs_reduced]\n'
+                     'shear_stresses_Pa = [1.0]\nstrain = 10.0\nvertices = 110\n')
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ValueError, match="cannot connect"):
+        run_scene(scene, cache=Cache(tmp_path / "c"), progress=False, log=None, scheduler="tcp://127.0.0.1:9")
