@@ -283,11 +283,16 @@ def _reduced_point(cs, mesh_pt):
     model = DeformableModel(gstar, lam, None, "F0", cs, False)
     s = np.asarray(mesh_pt["strain"], dtype=float)
     y0 = (float(mesh_pt["theta_rad"][0]), float(mesh_pt["phi_rad"][0]), float(mesh_pt["alpha13"][0]))
+    own = to_tree(_summary(classify(model, Accuracy(), y0), gstar))
+    if len(s) < 8:      # the mesh stopped at once: no window to measure over
+        return {"strain": s, "theta_rad": np.full(len(s), math.nan), "phi_rad": np.full(len(s), math.nan),
+                "alpha13": np.full(len(s), math.nan), "long_run": own,
+                "same_window": {"regime": "undetermined", "undetermined_reason": "the mesh run stopped "
+                                f"after {len(s)} samples"}}
     t, y = trajectory(model, float(s[-1] - s[0]), len(s), Accuracy(), y0)
     same = classify_window(np.column_stack([t + s[0], y]), gstar)
-    own = classify(model, Accuracy(), y0)
     return {"strain": t + s[0], "theta_rad": y[:, 0], "phi_rad": y[:, 1], "alpha13": y[:, 2],
-            "same_window": to_tree(_summary(same, gstar)), "long_run": to_tree(_summary(own, gstar))}
+            "same_window": to_tree(_summary(same, gstar)), "long_run": own}
 
 
 def _inclination_data(eta0_mpas):
