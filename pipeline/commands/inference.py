@@ -227,19 +227,14 @@ def run_least_squares(args) -> dict:
     import sys
 
     from pipeline.budget import refuse_above
-    from pipeline.experiments.data import read_measurements
+    from pipeline.experiments.data import read_data_files
     from pipeline.experiments.inference import Problem, infer, targets
 
     fit, cell = _check(args)
     if not args.no_figures:
         from pipeline.outputs import check_output_dir
         check_output_dir(args.out, "--out")   # before the fit, not after it
-    data = []
-    for path in args.data:
-        try:
-            data.append(read_measurements(path, args.outer_viscosity))
-        except ValueError as exc:
-            raise ValueError(f"--data {exc}") from None
+    data = read_data_files(args.data, args.outer_viscosity)
     coefficients, described = resolve_coefficients(args.coefficients, cell=_family_point(args))
     try:
         found = targets(data)

@@ -112,7 +112,7 @@ def _settings(args):
 
 def run_posterior(args, fit) -> dict:
     """The posterior (or ``--validate``) of ``infer``; writes the cell file and figures."""
-    from pipeline.experiments.data import read_measurements
+    from pipeline.experiments.data import read_data_files
     from pipeline.experiments.population_inference import donor_bootstrap, infer_population, validate
     from pipeline.outputs import check_output_dir
 
@@ -124,12 +124,7 @@ def run_posterior(args, fit) -> dict:
     cell_path, fig_dir = cell_file_target(args.out)
     if not args.no_figures:
         check_output_dir(fig_dir, "--out")
-    data = []
-    for path in args.data:
-        try:
-            data.append(read_measurements(path, args.outer_viscosity))
-        except ValueError as exc:
-            raise ValueError(f"--data {exc}") from None
+    data = read_data_files(args.data, args.outer_viscosity)
     say = (lambda s: sys.stderr.write(f"infer: {s}\n")) if _progress() else None
     if args.validate:
         res = validate(data, family, fit, args.validate, base, args.potential, settings, args.workers, say=say)

@@ -165,6 +165,18 @@ def read_measurements(path, outer_viscosity_mpas: float | None = None) -> Measur
                         eta0, col[quantity_col], header, source, None if donor is None else donor.astype(int))
 
 
+def read_data_files(paths, outer_viscosity_mpas: float | None = None, flag: str = "--data") -> list:
+    """:func:`read_measurements` of every path; a file that cannot be read gives one
+    ValueError naming ``flag`` and the file's reason."""
+    out = []
+    for path in paths:
+        try:
+            out.append(read_measurements(path, outer_viscosity_mpas))
+        except ValueError as exc:
+            raise ValueError(f"{flag} {exc}") from None
+    return out
+
+
 def _outer_viscosity(path, col, header, given):
     """η0 of every row and its source. The file's own statement (a column, else the header)
     wins; ``given`` is the fallback for files that state none, and a ``given`` value that
@@ -205,5 +217,5 @@ def _values_text(values) -> str:
     return ", ".join(f"{v:g}" for v in u[:4]) + (", ..." if len(u) > 4 else "")
 
 
-__all__ = ["Measurements", "Group", "MeasurementsError", "read_measurements",
+__all__ = ["Measurements", "Group", "MeasurementsError", "read_measurements", "read_data_files",
            "QUANTITY_COLUMNS", "SHEAR_RATE_COLUMN", "OUTER_VISCOSITY_COLUMN", "GROUP_RATIO"]
