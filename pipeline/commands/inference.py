@@ -210,6 +210,10 @@ def run_infer(args) -> dict:
             raise ValueError(f"--validate {args.validate!r}: accepted: {', '.join(VALIDATIONS)}")
         if args.bootstrap < 0:
             raise ValueError(f"--bootstrap {args.bootstrap}: must be an integer >= 0")
+        for flag, v in (("--eta-mb-ratio", args.eta_mb_ratio), ("--barrier-scale", args.barrier_scale)):
+            if v is not None:
+                raise ValueError(f"{flag}: a scale factor of one coefficient set (--method least-squares); the "
+                                 f"posterior's cell is given by --membrane-viscosity, --bending-rigidity, ...")
         return run_posterior(args, fit)
     for flag, v in (("--validate", args.validate), ("--reduced-volume", args.reduced_volume),
                     ("--membrane-viscosity", args.membrane_viscosity)):
