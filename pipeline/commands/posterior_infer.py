@@ -125,6 +125,7 @@ def run_posterior(args, fit) -> dict:
     if not args.no_figures:
         check_output_dir(fig_dir, "--out")
     data = read_data_files(args.data, args.outer_viscosity)
+    _refuse_unbounded(args, data, fit, settings)
     say = (lambda s: sys.stderr.write(f"infer: {s}\n")) if _progress() else None
     if args.validate:
         res = validate(data, family, fit, args.validate, base, args.potential, settings, args.workers, say=say)
@@ -143,6 +144,21 @@ def run_posterior(args, fit) -> dict:
     res["method"] = "posterior"
     res.pop("_objects", None)
     return res
+
+
+def _refuse_unbounded(args, data, fit, settings) -> None:
+    """Bounded work: the surrogates' model runs (conditions x nodes of the coarse grid and of
+    every fine grid the chain may need, with their checks; per fold with --validate) against
+    --max-runs, before any run."""
+    from pipeline.budget import refuse_above
+    from pipeline.experiments.population_inference import MAX_RECENTRINGS
+
+    conditions = {(g.outer_viscosity_mpas, g.shear_rate_per_s) for m in data for g in m.groups()}
+    k = len(fit)
+    per_fit = settings.coarse_points ** k + (1 + MAX_RECENTRINGS) * (settings.points ** k + settings.check_samples)
+    folds = 1 if not args.validate else max(len({c[0] for c in conditions}), 7)
+    refuse_above(f"infer on {len(conditions)} conditions", len(conditions) * per_fit * folds, args.max_runs,
+                 "model runs", "--max-runs")
 
 
 def _progress():
