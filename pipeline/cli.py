@@ -2,17 +2,23 @@
 
 Every subcommand prints a human-readable table by default and exactly one JSON
 object on stdout with ``--json``. Bad input is reported in one line on stderr
-naming the argument, with exit status 2 and no traceback.
+naming the argument, with exit status 2 and no traceback; an unknown flag or a
+misspelt subcommand is answered with the closest accepted one ("did you mean
+--model?"). ``--debug``, anywhere on the line, shows an error's full traceback
+instead. Every list-valued option takes comma-separated values (``--forces 0,50,100``).
 """
 from __future__ import annotations
 
 import argparse
 import contextlib
+import difflib
 import importlib
 import os
+import re
 import sys
 
 from pipeline import __version__
+from pipeline.commands import CommaList
 from pipeline.commands.printing import print_json, print_table
 from pipeline.progress import QUIET_ENV
 
@@ -35,11 +41,108 @@ COMMAND_MODULES = (
 )
 
 
+#: the global flag that shows an error's traceback; read anywhere on the command line
+DEBUG_FLAG = "--debug"
+
+
+class _ListMetavarFormatter(argparse.HelpFormatter):
+    """Shows a comma-separated list option as ``--forces F1,F2,...`` (its metavar once),
+    not argparse's ``--forces F1,F2,... [F1,F2,... ...]`` of a space-separated list."""
+
+    def _format_args(self, action, default_metavar):
+        if isinstance(action, CommaList):
+            return self._metavar_formatter(action, default_metavar)(1)[0]
+        return super()._format_args(action, default_metavar)
+
+
+def _with_list_metavars(formatter_class):
+    if issubclass(formatter_class, _ListMetavarFormatter):
+        return formatter_class
+    return type(f"List{formatter_class.__name__}", (_ListMetavarFormatter, formatter_class), {})
+
+
+_NUMBER = r"(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+_NEGATIVE_VALUES = re.compile(rf"^-{_NUMBER}(?:,-?{_NUMBER})*$")
+
+
+_ROLE = re.compile(r":(?:py:)?(?:func|mod|class|data|meth|attr|ref|doc|obj|exc|const):`~?([^`]+)`")
+
+
+def plain_text(text: str) -> str:
+    """Help text as a terminal shows it: reStructuredText roles (``:func:`x``` → x) and
+    inline literals (double backticks) taken out; the module docstrings the subcommands
+    use as descriptions are written for the API reference."""
+    return _ROLE.sub(r"\1", text).replace("``", "")
+
+
+def _looks_like_flag(token: str) -> bool:
+    """A token argparse would read as an option: a dash and not a (negative) number."""
+    return token.startswith("-") and len(token) > 1 and not (token[1].isdigit() or token[1] == ".")
+
+
 class OneLineArgumentParser(argparse.ArgumentParser):
-    """argparse, but a usage error is one line and exit status 2."""
+    """argparse, but a usage error is one line and exit status 2, and an unknown flag or
+    subcommand is named with the closest accepted one ("did you mean --model?") before
+    argparse reports anything else (a required flag a typo left out, for one)."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs["formatter_class"] = _with_list_metavars(kwargs.get("formatter_class", argparse.HelpFormatter))
+        super().__init__(*args, **kwargs)
+        # a value, not a flag: -1, -0.5, -1e-3 and comma-separated lists of them (--forces -1,-2)
+        self._negative_number_matcher = _NEGATIVE_VALUES
 
     def error(self, message):  # noqa: D401 - argparse API
         self.exit(2, f"{self.prog}: error: {message}\n")
+
+    def format_help(self) -> str:
+        return plain_text(super().format_help())
+
+    def format_usage(self) -> str:
+        return plain_text(super().format_usage())
+
+    def parse_known_args(self, args=None, namespace=None):
+        tokens = list(sys.argv[1:] if args is None else args)
+        self._refuse_unknown(tokens)
+        return super().parse_known_args(tokens, namespace)
+
+    def _subcommands(self):
+        for action in self._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                return action
+        return None
+
+    def _refuse_unknown(self, tokens) -> None:
+        """One line naming the first unknown flag or subcommand among ``tokens`` (up to the
+        subcommand, whose own parser checks the rest) with its closest match."""
+        sub = self._subcommands()
+        flags = sorted(self._option_string_actions)
+        takes_value = {s for s, a in self._option_string_actions.items() if a.nargs != 0}
+        skip = False
+        for token in tokens:
+            if token == "--":
+                return
+            if skip:            # the value of the flag before it
+                skip = False
+                if not _looks_like_flag(token):
+                    continue
+            if _looks_like_flag(token):
+                name = token.split("=", 1)[0]
+                if name in self._option_string_actions or \
+                        (self.allow_abbrev and name.startswith("--") and any(f.startswith(name) for f in flags)):
+                    full = name if name in self._option_string_actions else \
+                        next(f for f in flags if f.startswith(name))
+                    skip = "=" not in token and full in takes_value
+                    continue
+                close = difflib.get_close_matches(name, flags, n=1, cutoff=0.6)
+                hint = f"; did you mean {close[0]}?" if close else f"; see {self.prog} --help"
+                self.error(f"unrecognized argument {name}{hint}")
+            elif sub is not None:
+                if token not in sub.choices:
+                    close = difflib.get_close_matches(token, list(sub.choices), n=1, cutoff=0.6)
+                    hint = (f"did you mean {close[0]}?" if close else
+                            f"choose from {', '.join(sub.choices)}")
+                    self.error(f"unknown command {token!r}; {hint}")
+                return          # the subcommand's parser checks its own flags
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -50,7 +153,10 @@ def build_parser() -> argparse.ArgumentParser:
         description="Red blood cells in shear flow: reduced model, membrane mesh, calibration.")
     parser.add_argument("--version", action="version", version=f"rbcshear {__version__}")
     parser.add_argument("--quiet", action="store_true",
-                        help="no progress bars (they are shown on stderr only when it is a terminal)")
+                        help="no progress bars (they are shown only on a terminal or in a notebook)")
+    parser.add_argument(DEBUG_FLAG, action="store_true",
+                        help="show an error's full traceback instead of its one-line message "
+                             "(accepted anywhere on the command line, before or after the subcommand)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND",
                                 parser_class=OneLineArgumentParser)
     sub.required = True
@@ -91,27 +197,49 @@ def main(argv=None) -> int:
 def _main(argv) -> int:
     import os
 
+    argv = list(sys.argv[1:] if argv is None else argv)
+    # --debug is global and may follow the subcommand: taken out before the subcommand parses
+    cut = argv.index("--") if "--" in argv else len(argv)
+    debug = DEBUG_FLAG in argv[:cut]
+    argv = [t for t in argv[:cut] if t != DEBUG_FLAG] + argv[cut:]
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:   # a usage error (one line written, 2), --help or --version (0)
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    args.debug = debug
     if args.quiet:
         os.environ[QUIET_ENV] = "1"
     try:
         result = args.handler(args)
     except BrokenPipeError:
         raise
-    except (ValueError, FileNotFoundError, OSError) as exc:
-        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        sys.stderr.write(f"rbcshear {args.command}: error: {message}\n")
-        return 2
-    except RuntimeError as exc:
-        # a run that could not finish (a sweep left incomplete, a key another run holds):
-        # one line, exit status 1 (2 is for bad input)
-        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        sys.stderr.write(f"rbcshear {args.command}: failed: {message}\n")
-        return 1
+    except Exception as exc:
+        if debug:           # the full traceback, as Python prints it; exit status 1
+            raise
+        return _one_line(args, exc)
     except KeyboardInterrupt:
         sys.stderr.write(f"rbcshear {args.command}: interrupted\n")
         return 130
+    return _finish(args, result)
+
+
+def _one_line(args, exc) -> int:
+    """The one-line report of an error a handler raised: exit status 2 for bad input
+    (ValueError, OSError), 1 for a run that could not finish (RuntimeError); any other
+    exception is re-raised (a bug: its traceback is wanted)."""
+    message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    if isinstance(exc, (ValueError, OSError)):
+        sys.stderr.write(f"rbcshear {args.command}: error: {message}\n")
+        return 2
+    if isinstance(exc, RuntimeError):
+        # a run that could not finish (a sweep left incomplete, a key another run holds)
+        sys.stderr.write(f"rbcshear {args.command}: failed: {message}\n")
+        return 1
+    raise exc
+
+
+def _finish(args, result) -> int:
     if result is None:
         return 0
     status = result.pop("__exit_status__", 0) if isinstance(result, dict) else 0
@@ -131,4 +259,4 @@ if __name__ == "__main__":
     raise SystemExit(main())
 
 
-__all__ = ["main", "build_parser", "OneLineArgumentParser", "COMMAND_MODULES"]
+__all__ = ["main", "build_parser", "OneLineArgumentParser", "COMMAND_MODULES", "DEBUG_FLAG", "plain_text"]

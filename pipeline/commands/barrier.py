@@ -1,7 +1,7 @@
 """``rbcshear barrier``: F(α13, φ) of the membrane mesh on a φ grid and which barrier shape
 it supports (spec 2.5, "Beyond the two phases"; issue 10 item 4).
 
-    rbcshear barrier --phi 0,22.5,45,67.5,90 [--alpha13 A ...] [--step DEG] [--vertices N]
+    rbcshear barrier --phi 0,22.5,45,67.5,90 [--alpha13 A1,A2,...] [--step DEG] [--vertices N]
                      [--out DIR] [--no-figures] [--json]
 
 For each φ (degrees) the membrane material is turned by φ along the rest surface and held
@@ -35,7 +35,7 @@ import sys
 import time
 from pathlib import Path
 
-from pipeline.commands import finite_float, format_value
+from pipeline.commands import CommaList, finite_float, format_value, join_list, split_list
 from pipeline.progress import progress_enabled
 
 # The handlers' imports (the mesh, the fits and matplotlib) are lazy, inside them: the command line
@@ -58,10 +58,11 @@ def register(subparsers) -> None:
         description="Turn the membrane material by each phi along the surface, hold it there, relax (zero "
                     "force and optionally at given alpha13), and fit F(phi) - F(0) to E0 sin^2 phi (F0), "
                     "E0 sin^4 phi (F4) and E0 sin^2 theta (Fa) (spec 2.5).")
-    p.add_argument("--phi", default=DEFAULT_PHI, metavar="P1,P2,...",
+    p.add_argument("--phi", action=CommaList, unit="degrees", default=DEFAULT_PHI, metavar="P1,P2,...",
                    help=f"material phases in degrees, comma-separated (default {DEFAULT_PHI})")
-    p.add_argument("--alpha13", nargs="+", action="append", type=finite_float, default=None, metavar="A",
-                   help="also hold each phase at these alpha13 values (displacement control), e.g. -0.1")
+    p.add_argument("--alpha13", action=CommaList, repeatable=True, default=None, metavar="A1,A2,...",
+                   help="also hold each phase at these alpha13 values (displacement control), "
+                        "comma-separated, e.g. --alpha13=-0.1,0.05; repeatable")
     p.add_argument("--step", type=finite_float, default=STEP_DEG, metavar="DEG",
                    help=f"continuation step in phi, degrees (default {STEP_DEG:g}; 0 < DEG <= 90)")
     p.add_argument("--vertices", type=int, default=578, metavar="N", help="mesh vertices (default 578; 100..20000)")
@@ -73,13 +74,8 @@ def register(subparsers) -> None:
 
 def parse_phi(text) -> list:
     """--phi: comma-separated finite numbers (degrees, |φ| ≤ 360), 1..MAX_PHI of them."""
-    items = [t.strip() for t in str(text).split(",")]
-    if not items or any(not t for t in items):
-        raise ValueError(f"--phi {text!r}: expected comma-separated numbers in degrees, e.g. 0,22.5,45")
-    try:
-        vals = [float(t) for t in items]
-    except ValueError:
-        raise ValueError(f"--phi {text!r}: expected comma-separated numbers in degrees, e.g. 0,22.5,45") from None
+    vals = split_list("--phi", text, float, "degrees")
+    text = join_list(text)
     bad = [v for v in vals if not (math.isfinite(v) and abs(v) <= 360.0)]
     if bad:
         raise ValueError(f"--phi {text!r}: every phase must be a finite number of degrees in [-360, 360]")
@@ -89,7 +85,7 @@ def parse_phi(text) -> list:
 
 
 def _alphas(args) -> list:
-    vals = [a for group in (args.alpha13 or []) for a in group]
+    vals = split_list("--alpha13", args.alpha13) if args.alpha13 else []
     for a in vals:
         if not (-0.5 < a < 0.5):
             raise ValueError(f"--alpha13 {a:g}: must lie in (-0.5, 0.5)")
@@ -119,7 +115,7 @@ def run_barrier(args) -> dict:
         from pipeline.calibration.barrier_figure import barrier_figure
 
         t = time.perf_counter()
-        scene = (f"rbcshear barrier --phi {args.phi} --step {step:g} --vertices {n}"
+        scene = (f"rbcshear barrier --phi {join_list(args.phi)} --step {step:g} --vertices {n}"
                  + "".join(f" --alpha13 {a:g}" for a in alphas))
         figures += barrier_figure(zero, out_dir, scene, "barrier_zero_force")
         for a, b in zip(alphas, blocks):

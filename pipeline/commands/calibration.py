@@ -33,7 +33,7 @@ import sys
 from pathlib import Path
 
 from pipeline.choices import F2_CONSTRUCTIONS, MESH_PRESETS, MINIMIZERS, PHI90_BRANCHES
-from pipeline.commands import finite_float, format_value
+from pipeline.commands import CommaList, finite_float, format_value, join_list, split_list
 from pipeline.commands.uncertainty import (add_uncertainty_arguments, check_uncertainty_arguments,
                                            print_uncertainty, run_uncertainty)
 from pipeline.progress import progress_enabled
@@ -88,8 +88,9 @@ def register(subparsers) -> None:
                    help="how F2 is built from the pi/2 data (spec 2.5): window = least squares over --f2-window "
                         "(default), force = slope fitted to the effective force over the window, tangent = the "
                         "consistency check at the zero-force state, full = over every pi/2 state (sensitivity)")
-    c.add_argument("--f2-window", nargs=2, type=finite_float, default=None, metavar=("LO", "HI"),
-                   help="alpha13 window of the window construction (default -0.11 0.05, near zero force)")
+    c.add_argument("--f2-window", action=CommaList, count=2, default=None, metavar="LO,HI",
+                   help="alpha13 window of the window construction, comma-separated (default -0.11,0.05, "
+                        "near zero force)")
     c.add_argument("--minimizer", choices=MINIMIZERS, default="lbfgs",
                    help="mesh minimizer: lbfgs = the compiled L-BFGS (default), scipy = scipy's L-BFGS-B "
                         "(docs/calibration.md)")
@@ -110,8 +111,8 @@ def register(subparsers) -> None:
                    help="potentials file (default: the shipped data/calibration_N578.h5)")
     p.add_argument("--eta-in", type=finite_float, default=0.5, metavar="X", help="eta_in* (default 0.5; eta_mb* = 3.1 eta_in*)")
     p.add_argument("--potential", choices=("F0", "Fa"), default="F0", help="barrier form (default F0)")
-    p.add_argument("--shear-rates", default="0.05,0.1,0.3,1", metavar="G1,G2,...",
-                   help="gamma* values for the frequency/swinging table (default 0.05,0.1,0.3,1)")
+    p.add_argument("--shear-rates", action=CommaList, default="0.05,0.1,0.3,1", metavar="G1,G2,...",
+                   help="gamma* values for the frequency/swinging table, comma-separated (default %(default)s)")
     p.add_argument("--tol", type=finite_float, default=1e-4, metavar="T",
                    help="absolute tolerance of gamma*_tb, gamma*_tt (default 1e-4)")
     p.add_argument("--out", metavar="DIR", default="rbcshear-out",
@@ -158,7 +159,7 @@ def _command_line(args, out):
         parts += ["--powers", item]
     parts += ["--phi90-branch", args.phi90_branch, "--f2", args.f2]
     if args.f2_window:
-        parts += ["--f2-window", f"{args.f2_window[0]:g}", f"{args.f2_window[1]:g}"]
+        parts += ["--f2-window", f"{args.f2_window[0]:g},{args.f2_window[1]:g}"]
     if args.both_branches:
         parts.append("--both-branches")
     if args.preset:
@@ -401,12 +402,10 @@ def print_holds(result: dict) -> None:
 
 # ------------------------------------------------------------------ compare
 def _parse_rates(text):
-    try:   # '0.1,,1' is a slip (a value left out), not two values: float('') refuses it
-        vals = [float(t) for t in str(text).split(",")]
-    except ValueError:
-        raise ValueError(f"--shear-rates {text!r}: expected comma-separated numbers > 0 (none empty)") from None
-    if not vals or any(not (math.isfinite(v) and v > 0) for v in vals):
-        raise ValueError(f"--shear-rates {text!r}: expected comma-separated finite numbers > 0")
+    # '0.1,,1' is a slip (a value left out), not two values: split_list refuses it
+    vals = split_list("--shear-rates", text, finite_float)
+    if any(not v > 0 for v in vals):
+        raise ValueError(f"--shear-rates {join_list(vals)!r}: expected comma-separated finite numbers > 0")
     return vals
 
 

@@ -28,7 +28,7 @@ import argparse
 import math
 import time
 
-from pipeline.commands import finite_float, format_value, non_negative_int, positive_int
+from pipeline.commands import CommaList, finite_float, format_value, non_negative_int, positive_int, split_list
 
 
 # Lazy imports: the heavy modules (reduced_model's kernels, mesh_sim, matplotlib) are
@@ -49,17 +49,11 @@ MAX_LEVEL = 6
 
 def _number_list(flag: str, text: str, unit: str) -> list[float]:
     """'10,25,50' → [10.0, 25.0, 50.0], each finite and > 0 (one-line ValueError)."""
-    items = [s.strip() for s in str(text).split(",")]
-    values = []
-    for s in items:
-        try:
-            v = float(s)
-        except ValueError:
-            v = math.nan
-        if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"{flag}: {s!r} is not a number > 0; give values in {unit} separated by "
+    values = split_list(flag, text, finite_float, unit)
+    for v in values:
+        if not v > 0:
+            raise ValueError(f"{flag}: {v:g} is not a number > 0; give values in {unit} separated by "
                              f"commas, e.g. 10,25,50")
-        values.append(v)
     return values
 
 
@@ -373,7 +367,8 @@ def print_population(result: dict) -> None:
 
 
 def _add_common(p, out: str, tol: float) -> None:
-    p.add_argument("--outer-viscosity", dest="outer_viscosity", required=True, metavar="LIST",
+    p.add_argument("--outer-viscosity", dest="outer_viscosity", action=CommaList, unit="mPa·s", required=True,
+                   metavar="ETA1,ETA2,...",
                    help="outer (suspending medium) viscosities η0, mPa·s, comma-separated")
     p.add_argument("--coefficients", default="fixed",
                    help="fixed (spec 1.3 fits, default), shipped (data/calibration_N578.h5), family (the shipped "
@@ -426,7 +421,8 @@ def register(sub) -> None:
                    help="lognormal (default; median = the given cell) or normal (truncated at 0)")
     p.add_argument("--samples", type=positive_int, default=1000, help="cells (default 1000)")
     p.add_argument("--seed", type=non_negative_int, default=0, help="random seed, an integer >= 0 (default 0)")
-    p.add_argument("--shear-rates", dest="shear_rates", default=None, metavar="LIST",
+    p.add_argument("--shear-rates", dest="shear_rates", action=CommaList, unit="1/s", default=None,
+                   metavar="G1,G2,...",
                    help="shear rates γ̇ (1/s) for f/γ̇ and ⟨θ⟩, comma-separated (default: none)")
     p.add_argument("--level", type=positive_int, default=2,
                    help="sparse-grid level of the surrogate to start with (default 2: 5 nodes on each axis)")

@@ -1,6 +1,6 @@
 """``rbcshear factors``: Keller–Skalak shape factors of one ellipsoid (spec 1.1).
 
-    rbcshear factors --axes A1 A2 A3 [--eta-eff X] [--json]
+    rbcshear factors --axes A1,A2,A3 [--eta-eff X] [--json]
 
 JSON keys (part of the interface): ``f0 f1 f2 f3 c0 B eta_c``, plus ``g``, ``D``,
 ``eta_eff``, ``axes``, ``alpha12``, ``alpha13``, ``surface_area``, ``volume``, ``R0``,
@@ -11,6 +11,8 @@ is given.
 from __future__ import annotations
 
 import math
+
+from pipeline.commands import CommaList
 
 
 # Lazy imports: the heavy modules (reduced_model's kernels, mesh_sim, matplotlib) are
@@ -26,9 +28,9 @@ def register(subparsers) -> None:
         description="Keller-Skalak shape factors of the ellipsoid with semi-axes a1 > a2 in "
                     "the flow plane and a3 along the vorticity (any common length unit).")
     # type=float accepts "nan" and "inf"; the handler rejects them with a one-line message
-    parser.add_argument("--axes", nargs=3, type=float, required=True,
-                        metavar=("A1", "A2", "A3"),
-                        help="semi-axes a1 > a2 (flow plane) and a3 (vorticity), all > 0")
+    parser.add_argument("--axes", action=CommaList, item=float, count=3, required=True,
+                        metavar="A1,A2,A3",
+                        help="semi-axes a1 > a2 (flow plane) and a3 (vorticity), all > 0, comma-separated")
     parser.add_argument("--eta-eff", type=float, default=1.0, metavar="X",
                         help="effective internal viscosity eta_eff* = eta_in* + f3 eta_mb* "
                              "(>= 0, default 1); enters D, B and the KS block")

@@ -21,7 +21,7 @@ import argparse
 import os
 import time
 
-from pipeline.commands import format_value, positive_int
+from pipeline.commands import CommaList, format_value, join_list, positive_int
 
 # Lazy imports: the handlers import the calibration (h5py, and in the workers the mesh's
 # numba kernels) when they run; building the parser must stay cheap (`rbcshear --help`).
@@ -64,8 +64,8 @@ def run_build(args) -> dict:
     finally:
         bar.close()
     build_s = time.perf_counter() - t0
-    command = (f"rbcshear family build --kappa-star {args.kappa_star} --sfs {args.sfs} --reduced-volume "
-               f"{args.reduced_volume} --preset {args.preset}")
+    command = (f"rbcshear family build --kappa-star {join_list(args.kappa_star)} --sfs {join_list(args.sfs)} "
+               f"--reduced-volume {join_list(args.reduced_volume)} --preset {args.preset}")
     attrs = dict(command=command, preset=args.preset, n_vertices="preset", scheduler=args.scheduler or "local",
                  mapping="mu = 6 pN/um, kappa = kappa* mu R0^2, S = 135 um^2, V = V* 4 pi R0^3/3",
                  build_seconds=build_s)
@@ -134,12 +134,13 @@ def register(sub) -> None:
     fam.required = True
     b = fam.add_parser("build", help="calibrate every node of a grid into one family file",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    b.add_argument("--kappa-star", dest="kappa_star", required=True, metavar="LIST",
+    b.add_argument("--kappa-star", dest="kappa_star", action=CommaList, item=str, required=True, metavar="K1,K2,...",
                    help="kappa* = kappa/(mu R0^2) values, comma-separated (the spec's cell: 0.0031)")
-    b.add_argument("--sfs", required=True, metavar="LIST",
+    b.add_argument("--sfs", action=CommaList, item=str, required=True, metavar="disc,V_SF,...",
                    help="stress-free shapes: disc (the relaxed rest shape) and/or reduced volumes of a "
                         "stress-free oblate spheroid in (V*, 1), comma-separated")
-    b.add_argument("--reduced-volume", dest="reduced_volume", required=True, metavar="LIST",
+    b.add_argument("--reduced-volume", dest="reduced_volume", action=CommaList, item=str, required=True,
+                   metavar="V1,V2,...",
                    help="the cell's reduced volumes V*, comma-separated (the spec's cell: 0.64)")
     b.add_argument("--preset", default="standard", help="mesh accuracy preset: fast (N 300) or standard (N 578, default)")
     b.add_argument("--out", default=DEFAULT_OUT, help=f"family file (default {DEFAULT_OUT}); nodes in FILE.nodes/")

@@ -19,7 +19,7 @@ import os
 import sys
 
 from pipeline import __version__
-from pipeline.commands import MISSING, format_value
+from pipeline.commands import MISSING, CommaList, finite_float, format_value, join_list, split_list
 from pipeline.commands.printing import json_safe
 from pipeline.progress import progress_enabled
 
@@ -70,10 +70,9 @@ def register(subparsers) -> None:
         description="Stretch the RBC mesh between two end patches along x1 and report L1, L2, L3, "
                     "alpha13 and the energies at each equilibrium (spec 2.3).")
     group = s.add_mutually_exclusive_group(required=True)
-    group.add_argument("--forces", metavar="F1,F2,...",
-                       help="force control: comma-separated forces in pN (visited in order; "
-                            "write --forces=-1,-2 for a list starting with a negative value)")
-    group.add_argument("--separations", metavar="D1,D2,...",
+    group.add_argument("--forces", action=CommaList, unit="pN", metavar="F1,F2,...",
+                       help="force control: comma-separated forces in pN, visited in order (e.g. 0,50,100 or -1,-2)")
+    group.add_argument("--separations", action=CommaList, unit="um", metavar="D1,D2,...",
                        help="displacement control: comma-separated patch-centroid separations in um")
     _add_model_arguments(s)
     s.add_argument("--patch-fraction", type=float, default=None, metavar="X",
@@ -111,17 +110,7 @@ MAX_FORCE_PN = 500.0
 
 
 def _parse_list(name, text, unit):
-    items = [t.strip() for t in str(text).split(",")]
-    if not items or any(t == "" for t in items):
-        raise ValueError(f"{name} {text!r}: expected comma-separated numbers in {unit}")
-    try:
-        vals = [float(t) for t in items]
-    except ValueError:
-        raise ValueError(f"{name} {text!r}: expected comma-separated numbers in {unit}") from None
-    for v in vals:
-        if not math.isfinite(v):
-            raise ValueError(f"{name} {text!r}: {v} is not a finite number in {unit}")
-    return vals
+    return split_list(name, text, finite_float, unit)
 
 
 def _model_params(args):
@@ -246,14 +235,14 @@ def _stretch_inputs(args) -> tuple[str, list]:
         mode = "force"
         big = max(abs(v) for v in values)
         if big > MAX_FORCE_PN:
-            raise ValueError(f"--forces {args.forces!r}: |f| = {big:g} pN; at most {MAX_FORCE_PN:g} pN (the network "
+            raise ValueError(f"--forces {join_list(args.forces)!r}: |f| = {big:g} pN; at most {MAX_FORCE_PN:g} pN (the network "
                              f"is validated against Mills to 200 pN, and beyond ~500 pN its triangles collapse)")
     else:
         values = _parse_list("--separations", args.separations, "um")
         mode = "displacement"
         for v in values:
             if v <= 0:
-                raise ValueError(f"--separations {args.separations!r}: separations must be > 0 um")
+                raise ValueError(f"--separations {join_list(args.separations)!r}: separations must be > 0 um")
     if args.patch_fraction is not None:
         pf = args.patch_fraction
         if not (math.isfinite(pf) and 0.0 < pf < 0.5):

@@ -2,19 +2,19 @@
 
 Valid model/argument combinations (anything else: one line, exit status 2):
 
-- ``--model ks``: ``--axes A1 A2 A3`` and ``--eta-eff X``; no potential (closed form).
+- ``--model ks``: ``--axes A1,A2,A3`` and ``--eta-eff X``; no potential (closed form).
 - ``--model fixed``: ``--potential {F0,F4,Fa}``, ``--axes``, ``--eta-eff X`` (default 1),
   and either ``--U-e X`` or ``--shear-rate X`` with ``--E0 X`` (E0* in μR0², default 0.2).
 - ``--model deformable``: ``--potential {F0,Fa}``, ``--shear-rate X``, ``--eta-in X``
   (η_mb* = 3.1 η_in* unless ``--eta-mb X``), optional ``--fa-shape-term``.
 
-All take ``--initial THETA PHI [ALPHA13]`` (default zeros) and the accuracy settings.
+All take ``--initial THETA,PHI[,ALPHA13]`` (default zeros) and the accuracy settings.
 """
 from __future__ import annotations
 
 import argparse
 
-from pipeline.commands import finite_float
+from pipeline.commands import CommaList, finite_float
 from pipeline.commands.printing import print_table
 
 # Lazy imports: the heavy modules (reduced_model's kernels, mesh_sim, matplotlib) are
@@ -24,8 +24,8 @@ from pipeline.commands.printing import print_table
 
 
 ACCEPTS = {
-    "ks": "--axes A1 A2 A3 and --eta-eff X (no potential)",
-    "fixed": "--potential {F0,F4,Fa}, --axes A1 A2 A3, --eta-eff X, and --U-e X or --shear-rate X [--E0 X]",
+    "ks": "--axes A1,A2,A3 and --eta-eff X (no potential)",
+    "fixed": "--potential {F0,F4,Fa}, --axes A1,A2,A3, --eta-eff X, and --U-e X or --shear-rate X [--E0 X]",
     "deformable": "--potential {F0,Fa}, --shear-rate X, --eta-in X [--eta-mb X] [--fa-shape-term]",
 }
 #: arguments each model accepts (dest names); the rest must be left unset
@@ -49,16 +49,16 @@ def add_accuracy_arguments(parser) -> None:
                         "each meets); the flags below override it")
     g.add_argument("--method", default="auto",
                    choices=["auto", "rk4", "dopri5", "dop853", "rosenbrock"],
-                   help="integrator (auto: DOP853, Rosenbrock where the α13 equation is stiff)")
-    g.add_argument("--dt", type=finite_float, default=None, help="RK4 step in units 1/γ̇ (default 0.02)")
-    g.add_argument("--rtol", type=finite_float, default=None, help="relative tolerance (default 1e-9)")
-    g.add_argument("--atol", type=finite_float, default=None, help="absolute tolerance (default 1e-11)")
+                   help="integrator (default auto: DOP853, Rosenbrock where the α13 equation is stiff)")
+    g.add_argument("--dt", type=finite_float, default=None, help="RK4 step in units 1/γ̇ (default 0.02 at every preset)")
+    g.add_argument("--rtol", type=finite_float, default=None, help="relative tolerance (default the preset's: 1e-6 fast, 1e-9 standard, 1e-11 precise)")
+    g.add_argument("--atol", type=finite_float, default=None, help="absolute tolerance (default the preset's: 1e-8 fast, 1e-11 standard, 1e-13 precise)")
     g.add_argument("--t-transient", type=finite_float, default=None,
-                   help="transient discarded, units 1/γ̇ (default 300)")
+                   help="transient discarded, units 1/γ̇ (default the preset's: 300 fast and standard, 1000 precise)")
     g.add_argument("--t-measure", type=finite_float, default=None,
-                   help="longest measurement, units 1/γ̇ (default 3000)")
+                   help="longest measurement, units 1/γ̇ (default the preset's: 2000 fast, 3000 standard, 20000 precise)")
     g.add_argument("--rotations", type=int, default=None,
-                   help="stop after this many θ or φ rotations (default 60)")
+                   help="stop after this many θ or φ rotations (default the preset's: 20 fast, 60 standard, 200 precise)")
 
 
 def accuracy_from_args(args):
@@ -86,7 +86,7 @@ def build_model(args):
                          f"it accepts {ACCEPTS[kind]}")
     eta_eff = 1.0 if args.eta_eff is None else args.eta_eff
     if kind in ("ks", "fixed") and args.axes is None:
-        raise ValueError(f"--model {kind} needs --axes A1 A2 A3; it accepts {ACCEPTS[kind]}")
+        raise ValueError(f"--model {kind} needs --axes A1,A2,A3; it accepts {ACCEPTS[kind]}")
     if kind == "ks":
         return KSModel(tuple(args.axes), eta_eff)
     if kind == "fixed":
@@ -155,8 +155,8 @@ def register(sub) -> None:
     p = sub.add_parser("classify", help="regime and frequencies of one cell (TT, TB, locked p:q, intermittent)",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--model", required=True, choices=["ks", "fixed", "deformable"])
-    p.add_argument("--axes", type=finite_float, nargs=3, metavar=("A1", "A2", "A3"),
-                   help="semi-axes, a1 > a2 in the flow plane, a3 along the vorticity")
+    p.add_argument("--axes", action=CommaList, count=3, metavar="A1,A2,A3",
+                   help="semi-axes, comma-separated: a1 > a2 in the flow plane, a3 along the vorticity")
     p.add_argument("--eta-eff", dest="eta_eff", type=finite_float, default=None,
                    help="η_eff* = η_in* + f3 η_mb* (ks, fixed; default 1)")
     p.add_argument("--potential", default=None, choices=["F0", "F4", "Fa"])
@@ -171,8 +171,8 @@ def register(sub) -> None:
                    help="η_mb* (deformable; default 3.1 η_in*)")
     p.add_argument("--fa-shape-term", dest="fa_shape_term", action="store_true",
                    help="deformable Fa: let ∂F*/∂α13 carry the α13 dependence of sin²ϑ (spec 1.3)")
-    p.add_argument("--initial", type=finite_float, nargs="+", metavar="X",
-                   help="initial THETA PHI [ALPHA13] in rad (default zeros)")
+    p.add_argument("--initial", action=CommaList, count=(2, 3), unit="rad", metavar="THETA,PHI[,ALPHA13]",
+                   help="initial state in rad, comma-separated (default zeros)")
     add_accuracy_arguments(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=classify_handler, printer=print_classification)

@@ -1,7 +1,7 @@
 """``rbcshear lock-window``, ``rbcshear transitions`` and ``rbcshear sweep`` (spec 1.4).
 
-    rbcshear lock-window --potential {F0,F4,Fa} --axes A1 A2 A3 [--eta-eff X]
-                         --ratio P:Q --bracket LO HI [--tol T] [--check] [--branches] [--json]
+    rbcshear lock-window --potential {F0,F4,Fa} --axes A1,A2,A3 [--eta-eff X]
+                         --ratio P:Q --bracket LO,HI [--tol T] [--check] [--branches] [--json]
         → lower, upper (U_e, absolute tolerance T), width, the branch of each edge
           (phi_lower, phi_upper: φ of the cycle on the section θ = π/2); with --branches
           the coexisting cycles, with --check the count checks just inside and outside
@@ -10,13 +10,13 @@
           it is a terminal (not with ``rbcshear --quiet``).
 
     rbcshear transitions --model deformable --potential {F0,Fa} --eta-in X [--eta-mb X]
-                         [--fa-shape-term] [--tol T] [--bracket-tb LO HI]
-                         [--bracket-tt LO HI] [--finite-run] [--json]
+                         [--fa-shape-term] [--tol T] [--bracket-tb LO,HI]
+                         [--bracket-tt LO,HI] [--finite-run] [--json]
         → shear_rate_tb, shear_rate_tt (γ̇*, absolute tolerance T) with their
           uncertainties (both searches at once, one per core); with --finite-run also the
           finite-run (count-bisection) estimates they correct (null without it).
 
-    rbcshear sweep --model {fixed,deformable} ... --U-e LO HI N | --shear-rate LO HI N
+    rbcshear sweep --model {fixed,deformable} ... --U-e LO,HI,N | --shear-rate LO,HI,N
                    [--log] [--continuation {none,up,down}] [--workers N] [--json]
         → the regime, ratio, f_theta, f_phi (per γ̇) and rotation number at each point.
 
@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import argparse
 
-from pipeline.commands import finite_float, positive_int
+from pipeline.commands import CommaList, finite_float, positive_int
 from pipeline.commands.printing import print_table
 from pipeline.concurrency import run_jobs
 from pipeline.progress import progress_bar
@@ -217,10 +217,10 @@ def sweep_handler(args) -> dict:
 
     if args.model == "fixed":
         if args.U_e is None or args.shear_rate is not None or args.eta_in is not None:
-            raise ValueError("--model fixed sweeps --U-e LO HI N (with --potential, --axes, "
+            raise ValueError("--model fixed sweeps --U-e LO,HI,N (with --potential, --axes, "
                              "--eta-eff); --shear-rate and --eta-in do not apply")
         if args.axes is None:
-            raise ValueError("--model fixed needs --axes A1 A2 A3")
+            raise ValueError("--model fixed needs --axes A1,A2,A3")
         axes = _check_axes(args.axes)
         eta_eff = _check_positive("--eta-eff", 1.0 if args.eta_eff is None else args.eta_eff)
         lo, hi, n = args.U_e
@@ -230,7 +230,7 @@ def sweep_handler(args) -> dict:
         factory = base.with_U_e
     else:
         if args.shear_rate is None or args.eta_in is None or args.U_e is not None:
-            raise ValueError("--model deformable sweeps --shear-rate LO HI N with --eta-in X "
+            raise ValueError("--model deformable sweeps --shear-rate LO,HI,N with --eta-in X "
                              "(and --potential F0|Fa); --U-e does not apply")
         if args.axes is not None or args.eta_eff is not None:
             raise ValueError("--model deformable does not take --axes or --eta-eff")
@@ -301,14 +301,14 @@ def print_sweep(result: dict) -> None:
 def register(sub) -> None:
     p = sub.add_parser("lock-window", help="edges in U_e of a p:q locking window (fixed shape)",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--potential", default="F0", choices=["F0", "F4", "Fa"])
-    p.add_argument("--axes", type=finite_float, nargs=3, required=True, metavar=("A1", "A2", "A3"),
-                   help="semi-axes, a1 > a2 in the flow plane, a3 along the vorticity")
+    p.add_argument("--potential", default="F0", choices=["F0", "F4", "Fa"], help="barrier form (default %(default)s)")
+    p.add_argument("--axes", action=CommaList, count=3, metavar="A1,A2,A3", required=True,
+                   help="semi-axes, comma-separated: a1 > a2 in the flow plane, a3 along the vorticity")
     p.add_argument("--eta-eff", dest="eta_eff", type=finite_float, default=1.0,
                    help="η_eff* (> 0, default 1)")
     p.add_argument("--ratio", default="1:1", help="P:Q, f_θ : f_φ (default 1:1)")
-    p.add_argument("--bracket", type=finite_float, nargs=2, required=True, metavar=("LO", "HI"),
-                   help="U_e interval holding the window, both ends outside it")
+    p.add_argument("--bracket", action=CommaList, count=2, required=True, metavar="LO,HI",
+                   help="U_e interval holding the window, comma-separated, both ends outside it")
     p.add_argument("--tol", type=finite_float, default=1e-6, help="absolute tolerance in U_e (default 1e-6)")
     p.add_argument("--rtol", type=finite_float, default=None, help="integrator tolerance (default 1e-9)")
     p.add_argument("--check", action="store_true",
@@ -325,17 +325,17 @@ def register(sub) -> None:
     p = sub.add_parser("transitions", help="γ̇*_tb and γ̇*_tt of the deformable cell",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--model", required=True, help="deformable (the only model with these transitions)")
-    p.add_argument("--potential", default="F0", choices=["F0", "Fa"])
+    p.add_argument("--potential", default="F0", choices=["F0", "Fa"], help="barrier form (default %(default)s)")
     p.add_argument("--eta-in", dest="eta_in", type=finite_float, required=True, help="η_in* (> 0)")
     p.add_argument("--eta-mb", dest="eta_mb", type=finite_float, default=None,
                    help="η_mb* (default 3.1 η_in*)")
     p.add_argument("--fa-shape-term", dest="fa_shape_term", action="store_true",
                    help="Fa: let ∂F*/∂α13 carry the α13 dependence of sin²ϑ (spec 1.3)")
     p.add_argument("--tol", type=finite_float, default=1e-6, help="absolute tolerance in γ̇* (default 1e-6)")
-    p.add_argument("--bracket-tb", dest="bracket_tb", type=finite_float, nargs=2, metavar=("LO", "HI"),
-                   help="γ̇* interval around γ̇*_tb (default: searched from 0.005-0.1 outwards)")
-    p.add_argument("--bracket-tt", dest="bracket_tt", type=finite_float, nargs=2, metavar=("LO", "HI"),
-                   help="γ̇* interval around γ̇*_tt")
+    p.add_argument("--bracket-tb", dest="bracket_tb", action=CommaList, count=2, metavar="LO,HI",
+                   help="γ̇* interval around γ̇*_tb, comma-separated (default: searched from 0.005-0.1 outwards)")
+    p.add_argument("--bracket-tt", dest="bracket_tt", action=CommaList, count=2, metavar="LO,HI",
+                   help="γ̇* interval around γ̇*_tt, comma-separated (default: searched outwards)")
     p.add_argument("--rtol", type=finite_float, default=None, help="integrator tolerance (default 1e-9)")
     p.add_argument("--finite-run", dest="finite_run", action="store_true",
                    help="also bisect on classify() counts: the naive finite-run estimate and its "
@@ -348,15 +348,18 @@ def register(sub) -> None:
     p = sub.add_parser("sweep", help="classify a line of points in parallel (staircase, hysteresis)",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--model", required=True, choices=["fixed", "deformable"])
-    p.add_argument("--potential", default="F0", choices=["F0", "F4", "Fa"])
-    p.add_argument("--axes", type=finite_float, nargs=3, metavar=("A1", "A2", "A3"))
+    p.add_argument("--potential", default="F0", choices=["F0", "F4", "Fa"], help="barrier form (default %(default)s)")
+    p.add_argument("--axes", action=CommaList, count=3, metavar="A1,A2,A3",
+                   help="semi-axes of the fixed model, comma-separated: a1 > a2 in the flow plane, a3")
     p.add_argument("--eta-eff", dest="eta_eff", type=finite_float, default=None)
     p.add_argument("--eta-in", dest="eta_in", type=finite_float, default=None)
-    p.add_argument("--U-e", dest="U_e", type=finite_float, nargs=3, metavar=("LO", "HI", "N"))
-    p.add_argument("--shear-rate", dest="shear_rate", type=finite_float, nargs=3, metavar=("LO", "HI", "N"))
+    p.add_argument("--U-e", dest="U_e", action=CommaList, count=3, metavar="LO,HI,N",
+                   help="the line in U_e (fixed), comma-separated: first, last value, number of points")
+    p.add_argument("--shear-rate", dest="shear_rate", action=CommaList, count=3, metavar="LO,HI,N",
+                   help="the line in γ̇* (deformable), comma-separated: first, last value, number of points")
     p.add_argument("--log", action="store_true", help="geometric spacing")
     p.add_argument("--continuation", default="none", choices=["none", "up", "down"],
-                   help="start each point from the previous one's final state")
+                   help="start each point from the previous one's final state (default %(default)s)")
     p.add_argument("--workers", type=positive_int, default=None, help="threads (default all)")
     p.add_argument("--t-measure", dest="t_measure", type=finite_float, default=None,
                    help="longest measurement, units 1/γ̇ (default: the preset's)")

@@ -1,9 +1,9 @@
 """``rbcshear tongues`` (spec 1.2, 1.4): Arnold tongues of the fixed shape traced in a
 parameter plane.
 
-    rbcshear tongues --ratio 1:1,2:1,3:2 --plane U_e,eta_eff [--range U_LO U_HI S_LO S_HI]
-                     [--potential F0] [--axes 1 0.25 1] [--eta-eff X] [--start S]
-                     [--tol T] [--chord-tol C] [--rtol R] [--out DIR [--map-points NU NS]]
+    rbcshear tongues --ratio 1:1,2:1,3:2 --plane U_e,eta_eff [--range U_LO,U_HI,S_LO,S_HI]
+                     [--potential F0] [--axes 1,0.25,1] [--eta-eff X] [--start S]
+                     [--tol T] [--chord-tol C] [--rtol R] [--out DIR [--map-points NU,NS]]
                      [--json]
         → for each ratio the tongue's lower and upper edges as curves of points {U_e,
           eta_eff (or aspect), residual}, its tip (null when the edges do not meet inside
@@ -21,7 +21,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from pipeline.commands import finite_float, positive_int
+from pipeline.commands import CommaList, finite_float, join_list, positive_int
 from pipeline.commands.printing import print_table
 from pipeline.concurrency import run_jobs
 from pipeline.progress import progress_bar
@@ -53,7 +53,7 @@ def _plane(args):
         raise ValueError(f"--plane: {exc}") from None
     a1, a2, a3 = args.axes
     if not (a1 > 0 and a2 > 0 and a3 > 0 and a1 > a2):
-        raise ValueError(f"--axes must be three numbers > 0 with A1 > A2; got {args.axes}")
+        raise ValueError(f"--axes must be three numbers > 0 with A1 > A2; got {join_list(args.axes)}")
     if args.eta_eff is not None and not args.eta_eff > 0:
         raise ValueError(f"--eta-eff must be > 0; got {args.eta_eff}")
     if args.eta_eff is not None and second == "eta_eff":
@@ -159,14 +159,15 @@ def register(sub) -> None:
     p = sub.add_parser("tongues", help="Arnold tongues (p:q locking windows) traced in a parameter plane",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--ratio", default="1:1", help="P:Q[,P:Q...], f_θ : f_φ (default 1:1)")
-    p.add_argument("--plane", default="U_e,eta_eff", help="U_e,eta_eff (default) or U_e,aspect (L2/L1)")
-    p.add_argument("--range", type=finite_float, nargs=4, default=None,
-                   metavar=("U_LO", "U_HI", "S_LO", "S_HI"),
-                   help="U_e and second-parameter ranges (default: the regime-map scene's, "
+    p.add_argument("--plane", default="U_e,eta_eff",
+                   help="the parameter plane: U_e,eta_eff (default) or U_e,aspect (L2/L1)")
+    p.add_argument("--range", action=CommaList, count=4, default=None,
+                   metavar="U_LO,U_HI,S_LO,S_HI",
+                   help="U_e and second-parameter ranges, comma-separated (default: the regime-map scene's, "
                         "U_e 0.6-1 x eta_eff 0.1-5 or U_e 0-1 x aspect 0.1-0.9)")
-    p.add_argument("--potential", default="F0", choices=["F0", "F4", "Fa"])
-    p.add_argument("--axes", type=finite_float, nargs=3, default=[1.0, 0.25, 1.0], metavar=("A1", "A2", "A3"),
-                   help="semi-axes (default 1 0.25 1; the aspect plane keeps A3/A1)")
+    p.add_argument("--potential", default="F0", choices=["F0", "F4", "Fa"], help="barrier form (default %(default)s)")
+    p.add_argument("--axes", action=CommaList, count=3, default=[1.0, 0.25, 1.0], metavar="A1,A2,A3",
+                   help="semi-axes, comma-separated (default 1,0.25,1; the aspect plane keeps A3/A1)")
     p.add_argument("--eta-eff", dest="eta_eff", type=finite_float, default=None,
                    help="η_eff* of the aspect plane (default η_c* of each shape)")
     p.add_argument("--start", type=finite_float, default=None,
@@ -176,8 +177,10 @@ def register(sub) -> None:
                    help="largest edge-to-chord distance between points, fraction of the U_e range (default 0.00125)")
     p.add_argument("--rtol", type=finite_float, default=None, help="integrator tolerance (default 1e-9)")
     p.add_argument("--out", default=None, help="directory for tongues.png/.pdf over a sampled regime map")
-    p.add_argument("--map-points", dest="map_points", type=positive_int, nargs=2, default=[61, 31],
-                   metavar=("NU", "NS"), help="sampled map of the figure (default 61 31, adaptive)")
+    p.add_argument("--map-points", dest="map_points", action=CommaList, item=positive_int, count=2,
+                   default=[61, 31], metavar="NU,NS",
+                   help="points of the figure's sampled map in U_e and the second parameter, comma-separated "
+                        "(default 61,31, adaptive)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=tongues_handler, printer=print_tongues)
 

@@ -57,7 +57,10 @@ def choose_inference_method(method: str, fit, coefficients) -> str:
     ``eta_mb,E0_scale`` keeps its meaning) or ``coefficients`` names a set that is not a
     family; otherwise the posterior. ValueError (one line) for a method that cannot take
     the fit or the coefficients."""
-    names = [s.strip() for s in str(fit).split(",") if s.strip()] if fit is not None else []
+    if fit is None:
+        names = []
+    else:
+        names = [s.strip() for s in (fit.split(",") if isinstance(fit, str) else [str(t) for t in fit]) if s.strip()]
     ls_names = [n for n in names if n in LEAST_SQUARES_ONLY]
     not_family = coefficients is not None and not uses_family(coefficients)
     if method == "auto":

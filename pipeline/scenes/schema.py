@@ -9,6 +9,7 @@ pieces together. Every error is a :class:`SceneError` (a ValueError) such as
 """
 from __future__ import annotations
 
+import difflib
 import json
 import math
 import re
@@ -101,7 +102,9 @@ class Checker:
         for key in table:
             if key not in allowed:
                 path = f"{prefix}.{key}" if prefix else key
-                self.fail(path, f"unknown key; accepted keys{' in [' + prefix + ']' if prefix else ''}: "
+                close = difflib.get_close_matches(str(key), [str(a) for a in allowed], n=1)
+                hint = f"did you mean {close[0]}? " if close else ""
+                self.fail(path, f"unknown key; {hint}accepted keys{' in [' + prefix + ']' if prefix else ''}: "
                                 f"{', '.join(allowed)}")
 
     def table(self, parent: dict, key: str, prefix: str = "") -> dict | None:

@@ -108,9 +108,7 @@ def test_calibrate_errors_are_one_line_with_exit_2(capsys, tmp_path, argv, flag)
 
 
 def test_nan_argument_is_refused_by_the_parser(capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(["calibrate", "--shear-modulus", "nan"])
-    assert exc.value.code == 2
+    assert main(["calibrate", "--shear-modulus", "nan"]) == 2     # main returns the status
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "--shear-modulus" in err
 
@@ -197,9 +195,7 @@ def test_calibrate_preset_flag_reaches_calibrate(capsys, tmp_path, monkeypatch):
 
 
 def test_calibrate_bad_preset_is_one_line_with_exit_2(capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(["calibrate", "--preset", "quick"])
-    assert exc.value.code == 2
+    assert main(["calibrate", "--preset", "quick"]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "--preset" in err and "standard" in err
 
@@ -237,7 +233,7 @@ def test_branch_and_F2_flags_reach_calibrate(capsys, tmp_path, monkeypatch):
     assert seen["phi90_branch"] == "free" and seen["both_branches"] is True
     assert seen["F2_construction"] == "window" and seen["F2_window"] == (-0.1, 0.04)
     cmd = read_potentials(out).provenance["command"]
-    assert "--phi90-branch free" in cmd and "--f2 window" in cmd and "--f2-window -0.1 0.04" in cmd
+    assert "--phi90-branch free" in cmd and "--f2 window" in cmd and "--f2-window -0.1,0.04" in cmd
     assert "--both-branches" in cmd
     rep = json.loads(text)
     assert "phi90_branch" in rep and "F2_constructions" in rep and "F2_construction_transitions" not in rep

@@ -104,8 +104,7 @@ def test_classify_and_sweep_take_a_preset(capsys):
     code2, out, _ = run_cli(capsys, *line, "--no-early-stop")
     full = json.loads(out)
     assert code == code2 == 0 and early["regime"] == full["regime"]
-    with pytest.raises(SystemExit) as stop:
-        main(line + ["--preset", "exact"])
+    code = main(line + ["--preset", "exact"])
     err = capsys.readouterr().err
-    assert stop.value.code == 2 and "--preset" in err and "standard" in err
+    assert code == 2 and "--preset" in err and "standard" in err
     assert len(err.strip().splitlines()) == 1

@@ -211,9 +211,7 @@ def test_stretch_with_the_scipy_minimizer(capsys, monkeypatch):
 
 @pytest.mark.parametrize("command", [["stretch", "--forces", "10"], ["calibrate"]])
 def test_bad_minimizer_is_one_line_with_status_2(command, capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(command + ["--minimizer", "newton"])
-    assert exc.value.code == 2
+    assert main(command + ["--minimizer", "newton"]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "--minimizer" in err and "newton" in err
     assert "lbfgs" in err and "scipy" in err

@@ -465,7 +465,7 @@ def test_accuracy_stores_numbers():
      "--max-searches"),
     (["population", "--outer-viscosity", "20", "--seed", "-1", "--no-figures"], "--seed: expected an integer >= 0"),
     (["population", "--outer-viscosity", "20", "--shear-rates", "0.1,,1", "--no-figures"], "--shear-rates"),
-    (["compare", "--shear-rates", "0.1,,1"], "--shear-rates '0.1,,1': expected comma-separated numbers > 0 (none empty)"),
+    (["compare", "--shear-rates", "0.1,,1"], "--shear-rates: '0.1,,1': an empty value; expected comma-separated numbers"),
     (["compare", "--uncertainty", "--seed", "-1"], "--seed -1"),
 ])
 def test_unbounded_or_badly_named_requests_are_refused_at_once(capsys, argv, why):
