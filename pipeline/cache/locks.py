@@ -1,5 +1,12 @@
-"""One run at a time per cache key: :class:`KeyLock` (POSIX ``flock`` on a lock file that
-is never written through a link, removed by its exclusive holder on release)."""
+"""One run at a time per cache key: :class:`KeyLock` (an OS lock on a lock file that is
+never written through a link, removed by its exclusive holder on release).
+
+The exclusive lock is the ``filelock`` library's descriptor lock (``flock`` on POSIX,
+``LockFileEx`` on Windows) taken on the descriptor this module opened itself with
+O_NOFOLLOW, so the link checks and the holder's record stay ours. ``filelock`` has no shared
+descriptor lock (its ReadWriteLock is an SQLite database, which would lose both): the
+shared lock is ``flock(LOCK_SH)`` where the OS has it and, where it has not (Windows), the
+exclusive lock, so that runs reading the same key there take turns instead of overlapping."""
 from __future__ import annotations
 
 import contextlib
@@ -8,12 +15,35 @@ import json
 import os
 from pathlib import Path
 
+import filelock
+
 from pipeline.cache.files import open_new_or_plain, read_marker, safe_dir
+
+def _flock_shared():
+    """A non-blocking shared lock of a descriptor (True when taken), or None where the OS
+    has no ``flock`` (the shared lock is then the exclusive one; see the module doc)."""
+    try:
+        import fcntl
+    except ImportError:
+        return None
+
+    def take(fd) -> bool:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return False
+        return True
+
+    return take
+
+
+_SHARED = _flock_shared()
+
 
 # --- one run at a time per key ------------------------------------------------------
 class KeyLock:
-    """An exclusive (or shared) lock on one cache key between processes (POSIX ``flock`` on
-    ``ROOT/locks/<key>.lock``), held while a run computes that key's stage and writes its
+    """An exclusive (or shared) lock on one cache key between processes (the ``filelock``
+    library's OS lock on ``ROOT/locks/<key>.lock``), held while a run computes that key's stage and writes its
     sweep file or entry. The holder writes who it is (pid, host, stage, scene, start time)
     into the lock file, so a run that has to wait can say which run holds the key. The
     kernel drops the lock when its holder exits or is killed: a crashed run never leaves a
@@ -40,20 +70,19 @@ class KeyLock:
     def holder(self) -> dict:
         return read_marker(self.path)
 
-    def _open_locked(self, mode):
-        """(fd, True) with the flock taken on the file the name still means, (fd, False)
+    def _open_locked(self):
+        """(fd, True) with the lock taken on the file the name still means, (fd, False)
         when the lock is held by another."""
-        import fcntl
-
         while True:
-            fd = open_new_or_plain(self.path, os.O_RDWR if not self.shared else os.O_RDONLY)
+            shared = self.shared and _SHARED is not None
+            fd = open_new_or_plain(self.path, os.O_RDONLY if shared else os.O_RDWR)
             try:
-                fcntl.flock(fd, mode | fcntl.LOCK_NB)
-            except BlockingIOError:
-                return fd, False
+                got = _SHARED(fd) if shared else filelock.lock_descriptor(fd, blocking=False)
             except BaseException:
                 os.close(fd)
                 raise
+            if not got:
+                return fd, False
             if self._same_file(fd):
                 return fd, True
             os.close(fd)               # removed or replaced meanwhile: take the new one
@@ -66,13 +95,11 @@ class KeyLock:
         return (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
 
     def acquire(self, wait: bool = True, on_wait=None, timeout: float | None = None) -> "KeyLock":
-        import fcntl
         import socket
         import time
 
         safe_dir(self.path.parent)
-        mode = fcntl.LOCK_SH if self.shared else fcntl.LOCK_EX
-        fd, got = self._open_locked(mode)
+        fd, got = self._open_locked()
         if not got:
             holder = self.holder()
             os.close(fd)
@@ -82,7 +109,7 @@ class KeyLock:
                 on_wait(holder)
             t0 = time.monotonic()
             while True:
-                fd, got = self._open_locked(mode)
+                fd, got = self._open_locked()
                 if got:
                     break
                 os.close(fd)
@@ -94,20 +121,20 @@ class KeyLock:
             info = dict(self.info, pid=os.getpid(), host=socket.gethostname(),
                         since_utc=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
             os.ftruncate(fd, 0)
-            os.pwrite(fd, json.dumps(info).encode(), 0)
+            os.lseek(fd, 0, os.SEEK_SET)          # (os.pwrite is POSIX only)
+            os.write(fd, json.dumps(info).encode())
         return self
 
     def release(self) -> None:
         if self._fd is not None:
-            import fcntl
-
             fd, self._fd = self._fd, None
             try:
                 if not self.shared and self._same_file(fd):
                     with contextlib.suppress(OSError):
                         os.unlink(self.path)      # while still held: see the class doc
             finally:
-                fcntl.flock(fd, fcntl.LOCK_UN)
+                with contextlib.suppress(OSError):  # closing the descriptor drops it anyway
+                    filelock.unlock_descriptor(fd)
                 os.close(fd)
 
     @property
