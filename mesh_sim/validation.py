@@ -133,13 +133,13 @@ def plot_mills_comparison(forces_model, DA_model, DT_model, out_base, datasets=N
                           metadata=None):
     """Figure of D_A and D_T against force: the model curve and both digitisations with
     their bounds. Writes out_base + '.png' and '.pdf' atomically; returns their paths."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # matplotlib's object API: a Figure pyplot does not manage, so the caller's backend is
+    # neither chosen nor switched (savefig picks the writer of each file's format)
+    from matplotlib.figure import Figure
 
     datasets = datasets or mills_datasets()
-    fig, ax = plt.subplots(figsize=(6.0, 4.5), constrained_layout=True)
+    fig = Figure(figsize=(6.0, 4.5), layout="constrained")
+    ax = fig.subplots()
     styles = {"primary": dict(marker="o", color="k", label="Mills 2004 (korali table)"),
               "alt": dict(marker="s", color="0.55", label="Mills 2004 (HemoCell bounds)")}
     shift = {"primary": -0.8, "alt": 0.8}
@@ -176,7 +176,6 @@ def plot_mills_comparison(forces_model, DA_model, DT_model, out_base, datasets=N
             if os.path.exists(tmp):
                 os.remove(tmp)
         paths.append(path)
-    plt.close(fig)
     return paths
 
 

@@ -107,12 +107,33 @@ def save_figure(fig, stem, scene: str, formats=("png", "pdf")) -> list[Path]:
     meta = figure_metadata(scene)
     for fmt in formats:
         target = stem.with_suffix("." + fmt)
-        md = {"Title": meta["Title"], "Software": meta["Creator"], "Description": meta["Subject"]} \
-            if fmt == "png" else {"Title": meta["Title"], "Creator": meta["Creator"], "Subject": meta["Subject"]}
+        # each writer's own keys: PNG text chunks, SVG Dublin Core, PDF info (an SVG refused
+        # "Subject", so a scene asking for svg figures failed)
+        md = {"png": {"Title": meta["Title"], "Software": meta["Creator"], "Description": meta["Subject"]},
+              "svg": {"Title": meta["Title"], "Creator": meta["Creator"], "Description": meta["Subject"]}
+              }.get(fmt, {"Title": meta["Title"], "Creator": meta["Creator"], "Subject": meta["Subject"]})
         with atomic_path(target) as tmp:
             fig.savefig(tmp, format=fmt, metadata=md, dpi=150, bbox_inches="tight")
         written.append(target)
     return written
+
+
+#: keyword arguments of ``subplots`` that belong to the Figure, not to its grid of axes
+_FIGURE_KW = ("figsize", "dpi", "facecolor", "edgecolor", "frameon", "layout", "constrained_layout",
+              "tight_layout")
+
+
+def new_figure(nrows: int = 1, ncols: int = 1, **kw):
+    """``(fig, axes)`` as ``matplotlib.pyplot.subplots`` returns them, on matplotlib's object
+    API: a ``matplotlib.figure.Figure`` that pyplot does not manage, so that drawing a figure
+    neither chooses nor switches the caller's backend (a notebook keeps its inline or svg
+    backend) and nothing is left open to close; ``savefig`` picks the writer of the file's
+    format. Figure keywords (figsize in inches, dpi, layout, …) go to the Figure, the others
+    (sharex, squeeze, gridspec_kw, …) to ``Figure.subplots``."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(**{k: kw.pop(k) for k in _FIGURE_KW if k in kw})
+    return fig, fig.subplots(nrows, ncols, **kw)
 
 
 def write_pvd(path, datasets: list, time_label: str = "") -> Path:
@@ -130,5 +151,5 @@ def write_pvd(path, datasets: list, time_label: str = "") -> Path:
     return path
 
 
-__all__ = ["remove_stale_temps", "check_output_file", "check_output_dir", "atomic_path",
+__all__ = ["new_figure", "remove_stale_temps", "check_output_file", "check_output_dir", "atomic_path",
            "figure_metadata", "save_figure", "write_pvd"]

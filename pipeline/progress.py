@@ -1,4 +1,5 @@
-"""Progress bars for long work: tqdm on stderr, shown only when stderr is a terminal and
+"""Progress bars for long work: ``tqdm.auto`` (a text bar on stderr, a widget in a Jupyter
+notebook), shown only when stderr is a terminal or the code runs in a notebook's kernel, and
 the run is not quiet (``rbcshear --quiet`` or RBCSHEAR_QUIET=1), so ``--json`` output and
 logs stay clean."""
 from __future__ import annotations
@@ -11,9 +12,24 @@ import sys
 QUIET_ENV = "RBCSHEAR_QUIET"
 
 
+def in_notebook() -> bool:
+    """Whether this runs in a Jupyter kernel (IPython already imported by the kernel; it is
+    never imported here)."""
+    ipython = sys.modules.get("IPython")
+    if ipython is None or "ipykernel" not in sys.modules:
+        return False
+    try:
+        shell = ipython.get_ipython()
+    except Exception:       # an IPython too old or half torn down: no notebook to draw in
+        return False
+    return shell is not None and type(shell).__name__ == "ZMQInteractiveShell"
+
+
 def progress_enabled() -> bool:
-    """Whether progress bars are shown: stderr is a terminal and the run is not quiet."""
-    return sys.stderr.isatty() and os.environ.get(QUIET_ENV, "") in ("", "0")
+    """Whether progress bars are shown: stderr is a terminal or the code runs in a notebook,
+    and the run is not quiet."""
+    shown = sys.stderr.isatty() or in_notebook()
+    return shown and os.environ.get(QUIET_ENV, "") in ("", "0")
 
 
 class _HiddenBar:
@@ -52,9 +68,9 @@ def progress_bar(total: int, desc: str, enabled: bool = True):
     bar that only counts."""
     if not (enabled and progress_enabled()):
         return _HiddenBar(total, desc)
-    from tqdm import tqdm  # lazy: only a shown bar needs it
+    from tqdm.auto import tqdm  # lazy: only a shown bar needs it
 
     return tqdm(total=total, desc=desc, file=sys.stderr, leave=False)
 
 
-__all__ = ["progress_bar", "progress_enabled", "QUIET_ENV"]
+__all__ = ["progress_bar", "progress_enabled", "in_notebook", "QUIET_ENV"]

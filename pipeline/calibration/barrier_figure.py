@@ -9,12 +9,10 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import matplotlib
-import matplotlib.pyplot as plt
 import numpy as np
 
 from pipeline.calibration.barrier_fits import FORMS, SIN_POWER, barrier_shape
-from pipeline.outputs import save_figure
+from pipeline.outputs import new_figure, save_figure
 
 __all__ = ["barrier_figure"]
 
@@ -22,8 +20,7 @@ __all__ = ["barrier_figure"]
 def barrier_figure(block, out_dir, scene, stem):
     """F(φ) − F(0) (data: valid filled, failed open; the continuation's sweeps) with the
     fitted curves (PNG + PDF)."""
-    matplotlib.use("Agg")
-    fig, ax = plt.subplots(figsize=(5.4, 3.9))
+    fig, ax = new_figure(figsize=(5.4, 3.9))
     phi = np.asarray(block["phi"], dtype=float)
     y = np.asarray(block["barrier_muR0sq"], dtype=float)
     ok = np.array([c["ok"] for c in block["checks"]], dtype=bool)
@@ -62,5 +59,4 @@ def barrier_figure(block, out_dir, scene, stem):
     # below the axes: inside, the legend covered the down sweep's points
     ax.legend(fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
     written = save_figure(fig, Path(out_dir) / stem, scene)
-    plt.close(fig)
     return [str(p) for p in written]

@@ -47,7 +47,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
-from tqdm import tqdm
+from tqdm.auto import tqdm
 
 from mesh_sim.mesh import MAX_VERTICES, MIN_VERTICES
 from mesh_sim.quarter_turn import mirror_softening, phi0_setup, quarter_turn_setup, quarter_turn_zero_force
@@ -62,21 +62,23 @@ from pipeline.calibration.options import (CALIBRATION_CODE, COLUMN_UNITS, FAMILI
                                           checked_options, energy_unit_pNum, options_from, preset_arguments)
 from pipeline.calibration.potentials_file import Calibration, default_provenance
 from pipeline.calibration.summary import calibration_summary, jsonable
+from pipeline.progress import progress_enabled
 from reduced_model.coefficients import FIXED_FITS
 
 __all__ = ["STAGES", "calibrate", "refit", "phi90_zero_force_state", "summary_of"]
 
 
 class _Progress:
-    """Stage progress: a tqdm bar on stderr when it is a terminal (progress=True), a
-    callable progress(stage_name, done, total), or nothing."""
+    """Stage progress: a tqdm.auto bar where :func:`pipeline.progress.progress_enabled`
+    (stderr a terminal or a notebook, not quiet; progress=True), a callable
+    progress(stage_name, done, total), or nothing."""
 
     def __init__(self, progress, total):
         self.callback = progress if callable(progress) else None
         self.bar = None
         self.total = total
         self.done = 0
-        if progress is True and sys.stderr.isatty():
+        if progress is True and progress_enabled():
             self.bar = tqdm(total=total, desc="calibrate", file=sys.stderr, leave=False,
                             bar_format="{desc}: {n}/{total} stages |{bar}| {elapsed} {postfix}")
 

@@ -174,7 +174,7 @@ def _run_grid(n: int, phis: list, alphas: list, timings: dict, step: float):
 
     bar = None
     if progress_enabled():
-        from tqdm import tqdm
+        from tqdm.auto import tqdm
         pos, neg = path_nodes(grid_phases(phis), step)
         total = 2 * (len(pos) + len(neg)) + len(grid_phases(phis)) * len(alphas)
         bar = tqdm(total=total, desc="barrier", file=sys.stderr, leave=False)

@@ -435,7 +435,7 @@ def run_compare(args) -> dict:
     sets = {"calibrated": cal.coefficient_set(f"calibrated ({path.name})"), "fixed_fits": FIXED_FITS}
     bar = None
     if progress_enabled():
-        from tqdm import tqdm
+        from tqdm.auto import tqdm
         bar = tqdm(total=len(sets) * (2 + len(rates)), desc="compare", file=sys.stderr, leave=False)
     try:
         res = compare(sets, args.eta_in, args.potential, rates, tol=args.tol,

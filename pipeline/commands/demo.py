@@ -21,7 +21,7 @@ MAX_DEMO_POINTS = 2000
 
 
 def _progress(iterable, desc):
-    from tqdm import tqdm
+    from tqdm.auto import tqdm
     return tqdm(iterable, desc=desc, disable=not progress_enabled(), file=sys.stderr, leave=False)
 
 

@@ -103,7 +103,7 @@ def run_flow(args) -> dict:
     case = flow_case(args)
     bar = None
     if progress_enabled():
-        from tqdm import tqdm
+        from tqdm.auto import tqdm
 
         bar = tqdm(total=2 * case.strain, file=sys.stderr, unit="strain", desc="flow")
     done = [0.0, 0.0]

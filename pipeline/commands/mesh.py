@@ -276,7 +276,7 @@ def _stretch_curve(args, rest, mode: str, values: list):
 
     bar = None
     if progress_enabled():
-        from tqdm import tqdm
+        from tqdm.auto import tqdm
 
         bar = tqdm(total=len(values), file=sys.stderr, unit="state", desc=f"stretch ({mode})")
 

@@ -79,7 +79,7 @@ def run_uncertainty(args, cal) -> dict:
 
     bar = None
     if progress_enabled():
-        from tqdm import tqdm
+        from tqdm.auto import tqdm
         bar = tqdm(desc="uncertainty", file=sys.stderr, leave=False)
 
     def progress(i, n):

@@ -8,14 +8,12 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import matplotlib
-import matplotlib.pyplot as plt
 import numpy as np
 
 from matplotlib.ticker import NullFormatter
 
 from pipeline.experiments.inference import QUANTITY_KEYS, Problem
-from pipeline.outputs import save_figure
+from pipeline.outputs import new_figure, save_figure
 
 __all__ = ["CURVE_POINTS", "curves", "fit_figure", "correlation_figure"]
 
@@ -51,12 +49,11 @@ def curves(problem: Problem, cells: dict) -> dict:
 def fit_figure(result: dict, curve_sets: dict, out_dir, scene: str, stem: str = "inference_fit") -> list:
     """Data medians with quartile bars against the prediction curves, one panel per
     (quantity, η0); groups where the fitted model does not tank-tread are marked ×."""
-    matplotlib.use("Agg")
     rows = result["residuals"]
     panels = sorted({(q["quantity"], q["outer_viscosity_mpas"]) for q in rows})
     ncol = min(3, len(panels))
     nrow = math.ceil(len(panels) / ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(4.4 * ncol, 3.4 * nrow), squeeze=False)
+    fig, axes = new_figure(nrow, ncol, figsize=(4.4 * ncol, 3.4 * nrow), squeeze=False)
     styles = {"fitted": dict(color="C3", lw=2.0), "start": dict(color="0.5", lw=1.2, ls="--")}
     for ax, (quantity, eta0) in zip(axes.ravel(), panels):
         sel = [q for q in rows if (q["quantity"], q["outer_viscosity_mpas"]) == (quantity, eta0)]
@@ -85,7 +82,6 @@ def fit_figure(result: dict, curve_sets: dict, out_dir, scene: str, stem: str = 
     fig.suptitle(_title(result), fontsize=9)
     fig.tight_layout()
     written = save_figure(fig, Path(out_dir) / stem, scene)
-    plt.close(fig)
     return written
 
 
@@ -98,11 +94,10 @@ def _title(result: dict) -> str:
 def correlation_figure(result: dict, out_dir, scene: str, stem: str = "inference_correlation") -> list:
     """The correlation matrix of the fitted parameters and, with two or more, the 68 %
     ellipse (Laplace, errors scaled by √(χ²/dof)) of the first two in ln p."""
-    matplotlib.use("Agg")
     names = result["correlation"]["names"]
     corr = np.asarray(result["correlation"]["matrix"], dtype=float)
     two = len(names) >= 2
-    fig, axes = plt.subplots(1, 2 if two else 1, figsize=(9.0 if two else 4.5, 3.8), squeeze=False)
+    fig, axes = new_figure(1, 2 if two else 1, figsize=(9.0 if two else 4.5, 3.8), squeeze=False)
     ax = axes[0, 0]
     im = ax.imshow(corr, vmin=-1, vmax=1, cmap="RdBu_r")
     ax.set_xticks(range(len(names)), names, rotation=30, fontsize=8)
@@ -133,5 +128,4 @@ def correlation_figure(result: dict, out_dir, scene: str, stem: str = "inference
         ax.legend(fontsize=7)
     fig.tight_layout()
     written = save_figure(fig, Path(out_dir) / stem, scene)
-    plt.close(fig)
     return written

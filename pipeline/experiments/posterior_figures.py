@@ -7,12 +7,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.ticker import NullFormatter
 
 from pipeline.experiments.cell_space import CELL_PARAMETERS
-from pipeline.outputs import save_figure
+from pipeline.outputs import new_figure, save_figure
 
 __all__ = ["posterior_figures", "predictive_figure", "means_figure"]
 
@@ -30,7 +29,7 @@ def predictive_figure(result: dict, out_dir, scene: str = "") -> list:
     n = len(panels)
     cols = min(3, n)
     rows = (n + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.3 * rows), squeeze=False)
+    fig, axes = new_figure(rows, cols, figsize=(4.2 * cols, 3.3 * rows), squeeze=False)
     for ax, (q, eta) in zip(axes.ravel(), panels):
         gs = sorted([g for g in pred if g["quantity"] == q and g["outer_viscosity_mpas"] == eta],
                     key=lambda g: g["shear_rate_per_s"])
@@ -55,7 +54,6 @@ def predictive_figure(result: dict, out_dir, scene: str = "") -> list:
     fig.suptitle(f"posterior predictive of one new cell: {', '.join(result['fit'])}", fontsize=11)
     fig.tight_layout()
     paths = save_figure(fig, Path(out_dir) / "posterior_predictive", scene or "rbcshear infer")
-    plt.close(fig)
     return list(paths)
 
 
@@ -72,7 +70,7 @@ def means_figure(result: dict, out_dir, scene: str = "") -> list:
     label = {n: (f"ln({n} / {CELL_PARAMETERS[n].units})" if CELL_PARAMETERS[n].coordinate == "log" else n)
              for n in names}
     label["sfs"] = "stress-free fraction (0 disc, 1 roundest)"
-    fig, axes = plt.subplots(k, k, figsize=(2.6 * k, 2.6 * k), squeeze=False)
+    fig, axes = new_figure(k, k, figsize=(2.6 * k, 2.6 * k), squeeze=False)
     for i in range(k):
         for j in range(k):
             ax = axes[i, j]
@@ -91,7 +89,6 @@ def means_figure(result: dict, out_dir, scene: str = "") -> list:
     fig.suptitle("posterior of the population means", fontsize=10)
     fig.tight_layout()
     paths = save_figure(fig, Path(out_dir) / "posterior_means", scene or "rbcshear infer")
-    plt.close(fig)
     return list(paths)
 
 

@@ -4,10 +4,7 @@ with provenance (:func:`pipeline.outputs.save_figure`).
 """
 from __future__ import annotations
 
-import matplotlib
-import matplotlib.pyplot as plt
-
-from pipeline.outputs import save_figure
+from pipeline.outputs import new_figure, save_figure
 
 __all__ = ["demo_figure"]
 
@@ -17,8 +14,7 @@ def demo_figure(u_e, stair, rates, deform, path, scene) -> list:
     classification per ``u_e``); of the deformable cell over γ̇* (``deform``: one per
     ``rates``); the tank-treading states' swinging amplitude and t_Δ^max. Writes ``path``
     (.png, .pdf); returns the files written."""
-    matplotlib.use("Agg")
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    fig, axes = new_figure(1, 3, figsize=(13, 3.8))
     ax = axes[0]
     ax.plot(u_e, [c.f_theta for c in stair], ".-", label=r"$f_\theta/\dot\gamma$")
     ax.plot(u_e, [c.f_phi for c in stair], ".-", label=r"$f_\phi/\dot\gamma$")
@@ -43,5 +39,4 @@ def demo_figure(u_e, stair, rates, deform, path, scene) -> list:
     ax.legend()
     fig.tight_layout()
     files = save_figure(fig, path, scene)
-    plt.close(fig)
     return files

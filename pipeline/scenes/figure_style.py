@@ -1,13 +1,12 @@
-"""What every figure of a scene shares: the regime colours, axis labels and spacing, the
-Agg backend, saving with the scene's metadata, and the angle and rotation-number helpers
+"""What every figure of a scene shares: the regime colours, axis labels and spacing,
+saving with the scene's metadata (figures are matplotlib Figures made by
+:func:`pipeline.outputs.new_figure`: no pyplot, no backend chosen), and the angle and rotation-number helpers
 the figures plot."""
 from __future__ import annotations
 
 import math
 from pathlib import Path
 
-import matplotlib
-import matplotlib.pyplot as plt
 import numpy as np
 
 from pipeline.outputs import save_figure
@@ -26,12 +25,6 @@ LOCKED_COLORS = {"1:1": "#228833", "2:1": "#ccbb44", "3:1": "#aa3377", "4:1": "#
 
 
 # --- figures --------------------------------------------------------------------------
-def pyplot():
-    """pyplot on the file-only Agg backend (no display is needed or probed)."""
-    matplotlib.use("Agg")
-    return plt
-
-
 def axis_label(tree, i=0) -> str:
     """The axis label (matplotlib mathtext, with units) of a sweep tree's axis ``i``."""
     name = tree["axes"][i]
@@ -55,11 +48,9 @@ def is_log_spaced(tree, i=0) -> bool:
 def save_scene_figure(ctx, fig, folder: Path, what: str, written: list):
     """Save ``fig`` as ``NAME_<what>`` in the scene's formats into ``folder``, with the scene
     name and summary in its metadata, close it and append the file names to ``written``."""
-    plt = pyplot()
     scene = ctx.scene
     label = f"{scene.name}: {scene.summary}" if scene.summary else scene.name
     files = save_figure(fig, folder / f"{scene.name}_{what}", label, tuple(scene.output["formats"]))
-    plt.close(fig)
     written.extend(f.name for f in files)
 
 
@@ -127,5 +118,5 @@ def regime_scatter(ax, x, y, labels, annotate=True):
             i = j + 1
 
 
-__all__ = ["REGIME_COLORS", "pyplot", "axis_label", "is_log_spaced", "save_scene_figure",
+__all__ = ["REGIME_COLORS", "axis_label", "is_log_spaced", "save_scene_figure",
            "wrap_angle", "regime_color", "theta_fraction", "regime_scatter", "LOCKED_COLORS"]

@@ -12,7 +12,7 @@ import numpy as np
 
 from pipeline.calibration.comparison import finite_or_none as _finite
 from pipeline.results import coefficient_set_from_tree, coefficient_set_tree
-from pipeline.scenes.figure_style import pyplot, regime_scatter, save_scene_figure, theta_fraction, wrap_angle
+from pipeline.scenes.figure_style import regime_scatter, save_scene_figure, theta_fraction, wrap_angle
 from pipeline.scenes.figures_experiments import fig_population, fig_tank_treading, fig_thresholds
 from pipeline.scenes.figures_flow import FLOW_FIGURES
 from pipeline.scenes.figures_paper import fig_effective_force, fig_phase_lag_scene
@@ -21,6 +21,7 @@ from pipeline.scenes.figures_sweeps import (fig_branches, fig_map_values, fig_ph
                                             fig_tumbling)
 from pipeline.scenes.report import coexistence, regime_labels, sensitivity_rows
 from reduced_model.coefficients import FIXED_FITS
+from pipeline.outputs import new_figure
 
 
 def _wrapped_line(x, y):
@@ -32,10 +33,9 @@ def _wrapped_line(x, y):
 
 
 def _fig_trajectories(ctx, folder, written):
-    plt = pyplot()
     runs = list(ctx.results["trajectory"]["runs"].values())
     deformable = ctx.scene.model.kind == "deformable"
-    fig, axes = plt.subplots(len(runs), 2, figsize=(10, 2.6 * len(runs)), squeeze=False,
+    fig, axes = new_figure(len(runs), 2, figsize=(10, 2.6 * len(runs)), squeeze=False,
                              gridspec_kw={"width_ratios": [2.2, 1]})
     vary = ctx.results["trajectory"].get("vary")
     t_transient = float(ctx.scene.accuracy["accuracy"].get("t_transient", 0.0))
@@ -66,10 +66,9 @@ def _fig_trajectories(ctx, folder, written):
 
 
 def _fig_window(ctx, folder, written):
-    plt = pyplot()
     w = ctx.results["lock_window"]["window"]
     t = ctx.results.get("sweep")
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = new_figure(figsize=(7, 4))
     if t is not None:
         x = np.asarray(t["coords"]["U_e"], dtype=float)
         regime_scatter(ax, x, theta_fraction(t).ravel(), regime_labels(t).ravel())
@@ -90,11 +89,10 @@ def _fig_window(ctx, folder, written):
 
 
 def _fig_return_map(ctx, folder, written):
-    plt = pyplot()
     tree = ctx.results["return_map"]
     p, q = tree["ratio"]
     maps = list(tree["maps"].values())
-    fig, axes = plt.subplots(1, len(maps), figsize=(4 * len(maps), 4), squeeze=False)
+    fig, axes = new_figure(1, len(maps), figsize=(4 * len(maps), 4), squeeze=False)
     for ax, m in zip(axes[0], maps):
         if "next" in m:
             ax.plot(m["start"], np.asarray(m["next"]) + q * math.pi, "-", lw=1.2,
@@ -134,10 +132,9 @@ def _fig_coefficients(ctx, folder, written, cs_trees: dict, fits=None, equilibri
     the α13 range where it holds (within its tolerance of its data; the ends dotted), the
     mesh states it was fitted to filled and the others open, so the data beyond a fit's
     range stay visible; the fixed fits (spec 1.3) over the whole axis, dashed."""
-    plt = pyplot()
     a = np.linspace(-0.2, 0.6, 401)
     curves = _coefficient_curves(cs_trees, a)
-    fig, axes = plt.subplots(1, 5, figsize=(17, 3.9))
+    fig, axes = new_figure(1, 5, figsize=(17, 3.9))
     titles = {"F1": r"$F_1^*$ ($\mu R_0^2$)", "F2": r"$F_2^*$ ($\mu R_0^2$)",
               "alpha12": r"$\alpha_{12}$ (1)", "f2": r"$f_2$ (1)", "f3": r"$f_3$ (1)"}
     for ax, n in zip(axes, ("F1", "F2", "alpha12", "f2", "f3")):
@@ -179,12 +176,11 @@ def _mesh_points(ax, name: str, equilibria) -> None:
 
 
 def _fig_comparison_curves(ctx, folder, written):
-    plt = pyplot()
     sweeps = {n.replace("sweep_", ""): t for n, t in ctx.results.items() if n.startswith("sweep_")}
     if not sweeps:
         return
     res = ctx.results["comparison"]["result"]
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+    fig, axes = new_figure(1, 2, figsize=(12, 4))
     for i, (label, t) in enumerate(sweeps.items()):
         g = np.asarray(t["coords"]["shear_rate"], dtype=float)
         color = f"C{i}"
@@ -218,8 +214,7 @@ def _fig_transitions(ctx, folder, written):
     t = ctx.results["transitions"]
     if len(np.atleast_1d(t["eta_in"])) < 2:
         return
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = new_figure(figsize=(6, 4))
     ax.errorbar(t["eta_in"], t["shear_rate_tb"], yerr=t["uncertainty_tb"], fmt="o-",
                 label=r"$\dot\gamma^*_{tb}$ (largest TB)")
     ax.errorbar(t["eta_in"], t["shear_rate_tt"], yerr=t["uncertainty_tt"], fmt="s-",
@@ -243,11 +238,10 @@ def _fig_transitions(ctx, folder, written):
 def _fig_sensitivity(ctx, folder, written, t):
     """γ̇*_tb / γ̇*_tb(fixed fits) of every variant, one marker per F2 construction, with
     the ±10 % band: how far each choice moves the calibrated transition."""
-    plt = pyplot()
     rows = sensitivity_rows(t)
     variants = list(dict.fromkeys(r["variant"] for r in rows))
     markers = {"window": "s", "force": "D", "tangent": "o", "full": "^"}
-    fig, ax = plt.subplots(figsize=(7.0, 3.8))
+    fig, ax = new_figure(figsize=(7.0, 3.8))
     ax.axhspan(0.9, 1.1, color="0.9", label="within 10 % of the fixed fits")
     ax.axhline(1.0, color="0.4", lw=0.8)
     for c, m in markers.items():

@@ -9,8 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.scenes.figure_style import pyplot, save_scene_figure
+from pipeline.scenes.figure_style import save_scene_figure
 from pipeline.scenes.report import experiment_stages
+from pipeline.outputs import new_figure
 
 #: one colour and line per coefficient set, the same in every figure
 SET_STYLES = {"calibrated": {"color": "#228833", "ls": "-", "label": "calibrated"},
@@ -22,8 +23,7 @@ _TT_LABELS = {"tank_treading_frequency": (r"$f/\dot\gamma$ (revolutions of a mat
 
 def fig_thresholds(ctx, folder: Path, written: list) -> None:
     """τ_tb and τ_tt (Pa) against η0 (mPa·s), log–log, one colour per coefficient set."""
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6.0, 4.2))
+    fig, ax = new_figure(figsize=(6.0, 4.2))
     for label, t in experiment_stages(ctx.results, "thresholds").items():
         st = SET_STYLES[label]
         eta = np.asarray(t["outer_viscosity_mpas"], dtype=float)
@@ -54,12 +54,11 @@ def fig_tank_treading(ctx, folder: Path, written: list) -> None:
 
 
 def _tank_treading_panels(ctx, folder, written, quantity, etas, sets, files) -> None:
-    plt = pyplot()
     ylabel, key = _TT_LABELS[quantity]
     n = len(etas)
     cols = min(n, 2)
     rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 3.6 * rows), squeeze=False, sharey=True)
+    fig, axes = new_figure(rows, cols, figsize=(5.2 * cols, 3.6 * rows), squeeze=False, sharey=True)
     for ax, eta in zip(axes.ravel(), etas):
         for label, t in sets.items():
             st = SET_STYLES[label]
@@ -99,10 +98,9 @@ def _measurements(ax, d: dict, eta: float) -> None:
 def fig_population(ctx, folder: Path, written: list) -> None:
     """Histograms of τ_tb and τ_tt (Pa, log-spaced bins) over the sampled cells, one panel
     per η0, one colour per coefficient set; the single cell's values as vertical lines."""
-    plt = pyplot()
     sets = experiment_stages(ctx.results, "population")
     etas = list(next(iter(sets.values()))["by_outer_viscosity"])
-    fig, axes = plt.subplots(len(etas), 2, figsize=(9.0, 3.2 * len(etas)), squeeze=False)
+    fig, axes = new_figure(len(etas), 2, figsize=(9.0, 3.2 * len(etas)), squeeze=False)
     for row, eta in zip(axes, etas):
         for ax, kind in zip(row, ("tb", "tt")):
             for label, t in sets.items():

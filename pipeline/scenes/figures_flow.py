@@ -17,16 +17,16 @@ import math
 
 import numpy as np
 
-from pipeline.scenes.figure_style import pyplot, regime_color, save_scene_figure, wrap_angle
+from pipeline.scenes.figure_style import regime_color, save_scene_figure, wrap_angle
+from pipeline.outputs import new_figure
 
 __all__ = ["fig_flow_checks", "fig_flow_trajectories", "fig_flow_transition", "FLOW_FIGURES"]
 
 
 def fig_flow_checks(ctx, folder, written) -> None:
     """``NAME_convergence``: |relative error| against N for every check, fitted orders."""
-    plt = pyplot()
     t = ctx.results["flow_checks"]
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4.2))
+    fig, (a, b) = new_figure(1, 2, figsize=(10, 4.2))
     for ax, names, title in ((a, ("translation", "rotation", "pressure"), "single layer on a sphere"),
                              (b, ("rigid_rotation", "jeffery", "taylor"), "the shell in shear")):
         for name in names:
@@ -72,11 +72,10 @@ def _trajectory_column(axes, j, m, r, first_column):
 def fig_flow_trajectories(ctx, folder, written) -> None:
     """``NAME_trajectories``: θ, φ mod π, α13 against strain; mesh solid, reduced dashed; one
     block of three rows per viscosity ratio, one column per shear stress."""
-    plt = pyplot()
     mesh, red = ctx.results["flow_mesh"]["points"], ctx.results["flow_reduced"]["points"]
     lams = sorted({float(m["viscosity_ratio"]) for m in mesh.values()}, reverse=True)
     cols = max(sum(1 for m in mesh.values() if float(m["viscosity_ratio"]) == lam) for lam in lams)
-    fig, axes = plt.subplots(3 * len(lams), cols, figsize=(3.6 * cols + 0.6, 7.2 * len(lams)), squeeze=False)
+    fig, axes = new_figure(3 * len(lams), cols, figsize=(3.6 * cols + 0.6, 7.2 * len(lams)), squeeze=False)
     for b, lam in enumerate(lams):
         for j, (_, m, r) in enumerate(_by_ratio(mesh, red, lam)):
             _trajectory_column(axes[3 * b:3 * b + 3], j, m, r, j == 0)
@@ -92,10 +91,9 @@ def _by_ratio(mesh, red, lam):
 
 def fig_flow_transition(ctx, folder, written) -> None:
     """``NAME_transition``: regime and ⟨θ⟩ of mesh and reduced model against τ, per λ."""
-    plt = pyplot()
     mesh, red = ctx.results["flow_mesh"]["points"], ctx.results["flow_reduced"]["points"]
     trans = list(ctx.results["flow_reduced"]["transitions"].values())
-    fig, axes = plt.subplots(1, len(trans), figsize=(5.2 * len(trans), 4.4), squeeze=False)
+    fig, axes = new_figure(1, len(trans), figsize=(5.2 * len(trans), 4.4), squeeze=False)
     for ax, e in zip(axes[0], trans):
         lam = float(e["viscosity_ratio"])
         rows = _by_ratio(mesh, red, lam)

@@ -8,18 +8,18 @@ from matplotlib.colors import ListedColormap
 from matplotlib.patches import Patch
 
 from pipeline.calibration.comparison import finite_or_none as _finite
-from pipeline.scenes.figure_style import (axis_label, is_log_spaced, pyplot, regime_color, regime_scatter,
+from pipeline.scenes.figure_style import (axis_label, is_log_spaced, regime_color, regime_scatter,
                                           save_scene_figure, theta_fraction, wrap_angle)
 from pipeline.scenes.report import regime_labels
+from pipeline.outputs import new_figure
 
 
 def fig_staircase_frequencies(ctx, folder, written, sweeps):
     """Figure ``NAME_frequencies``: f_θ and f_φ per γ̇ (and in Hz when the shear rate in s⁻¹ is
     known) along a staircase's sweep axis."""
-    plt = pyplot()
     any_tree = next(iter(sweeps.values()))
     has_hz = np.isfinite(np.asarray(any_tree.get("f_phi_hz", [np.nan]), dtype=float)).any()
-    fig, axes = plt.subplots(3 if has_hz else 2, 1, figsize=(7, 7.5 if has_hz else 5.5), sharex=True)
+    fig, axes = new_figure(3 if has_hz else 2, 1, figsize=(7, 7.5 if has_hz else 5.5), sharex=True)
     for n, t in sweeps.items():
         x = np.asarray(t["coords"][t["axes"][0]], dtype=float)
         tag = "" if len(sweeps) == 1 else f" ({n.replace('sweep_', '')})"
@@ -52,8 +52,7 @@ def fig_staircase_frequencies(ctx, folder, written, sweeps):
 def fig_rotation_number(ctx, folder, written, sweeps):
     """Figure ``NAME_rotation_number``: f_θ/(f_θ + f_φ) along a staircase's sweep axis,
     coloured by regime (the Devil's staircase)."""
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = new_figure(figsize=(7, 4))
     for n, t in sweeps.items():
         x = np.asarray(t["coords"][t["axes"][0]], dtype=float)
         regime_scatter(ax, x, theta_fraction(t).ravel(), regime_labels(t).ravel(), annotate=len(sweeps) == 1)
@@ -89,9 +88,8 @@ def _against_transition(ctx, t, kind: str):
 def fig_swinging(ctx, folder, written, t):
     """Figure ``NAME_swinging``: ⟨θ⟩, θ peak-to-peak, ⟨α13⟩ and α13 peak-to-peak of the
     tank-treading points against γ̇*/γ̇*_tt (against γ̇* when γ̇*_tt is unknown)."""
-    plt = pyplot()
     g_tt, xs, tt, s = _against_transition(ctx, t, "tt")
-    fig, axes = plt.subplots(2, 2, figsize=(9, 6.5))
+    fig, axes = new_figure(2, 2, figsize=(9, 6.5))
     for ax, key, title, log in ((axes[0, 0], "theta_mean", r"$\langle\theta\rangle$ (rad, mod π)", False),
                                 (axes[0, 1], "theta_amplitude", r"$\theta$ peak-to-peak (rad)", True),
                                 (axes[1, 0], "alpha13_mean", r"$\langle\alpha_{13}\rangle$", False),
@@ -112,9 +110,8 @@ def fig_swinging(ctx, folder, written, t):
 def fig_tumbling(ctx, folder, written, t):
     """Figure ``NAME_tumbling``: f_θ, ⟨φ⟩, φ peak-to-peak and the α13 statistics of the
     tumbling points against γ̇*/γ̇*_tb (against γ̇* when γ̇*_tb is unknown)."""
-    plt = pyplot()
     g_tb, xs, tb, s = _against_transition(ctx, t, "tb")
-    fig, axes = plt.subplots(2, 2, figsize=(9, 6.5))
+    fig, axes = new_figure(2, 2, figsize=(9, 6.5))
     panels = ((axes[0, 0], np.asarray(t["f_theta"]).ravel(), r"$f_\theta/\dot\gamma$ (tumbling)"),
               (axes[0, 1], wrap_angle(np.asarray(s["phi_mean"]).ravel()), r"$\langle\phi\rangle$ (rad, mod π)"),
               (axes[1, 0], np.asarray(s["phi_amplitude"]).ravel(), r"$\phi$ peak-to-peak (rad)"),
@@ -132,11 +129,10 @@ def fig_tumbling(ctx, folder, written, t):
 def fig_phase_lag(ctx, folder, written, t):
     """Figure ``NAME_phase_lag``: the lags t_Δ^max/T_tt and t_Δ^min/T_tt between α13 and θ of
     the tank-treading points against γ̇*."""
-    plt = pyplot()
     gstar = np.asarray(t["shear_rate"], dtype=float).ravel()
     tt = regime_labels(t).ravel() == "TT"
     s = t["swinging"]
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = new_figure(figsize=(7, 4))
     ax.plot(gstar[tt], np.asarray(s["t_delta_max"]).ravel()[tt], ".-",
             label=r"$t_\Delta^{max}/T_{tt}$ = t(α13 max) − t(θ max)")
     ax.plot(gstar[tt], np.asarray(s["t_delta_min"]).ravel()[tt], ".-",
@@ -154,8 +150,7 @@ def fig_phase_lag(ctx, folder, written, t):
 def fig_branches(ctx, folder, written, sweeps):
     """Figure ``NAME_branches``: the increasing and decreasing continuation sweeps side by side
     (rotation number and φ on the section θ = π/2), where hysteresis shows."""
-    plt = pyplot()
-    fig, axes = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+    fig, axes = new_figure(2, 1, figsize=(7, 5.5), sharex=True)
     for n, t in sweeps.items():
         x = np.asarray(t["coords"][t["axes"][0]], dtype=float)
         lab = n.replace("sweep_", "").replace("sweep", "sweep")
@@ -186,7 +181,6 @@ def _map_axes(ax, t) -> None:
 def fig_regime_map(ctx, folder, written, name, t):
     """Figure ``NAME_regimes`` (``NAME_regimes_<stage>`` for other stages than the sweep): the
     regime of every point of a two-axis map, one fixed colour per regime and locked ratio."""
-    plt = pyplot()
     labels = regime_labels(t).astype(str)
     # every locked ratio keeps its own fixed colour (figure_style.regime_color), named in the legend
     order = ["TT", "TB", "intermittent", "1:1"]
@@ -199,7 +193,7 @@ def fig_regime_map(ctx, folder, written, name, t):
     colors = [regime_color(c) for c in cats]
     x = np.asarray(t["coords"][t["axes"][0]], dtype=float)
     y = np.asarray(t["coords"][t["axes"][1]], dtype=float)
-    fig, ax = plt.subplots(figsize=(7, 5))
+    fig, ax = new_figure(figsize=(7, 5))
     ax.pcolormesh(x, y, grid.T, cmap=ListedColormap(colors), vmin=-0.5, vmax=len(cats) - 0.5,
                   shading="nearest")
     ax.legend([Patch(color=colors[i]) for i in range(len(cats))], cats, fontsize=7, ncol=6,
@@ -214,10 +208,9 @@ def fig_map_values(ctx, folder, written, name, t, key, label, what):
     """Figure ``NAME_<what>`` of a two-axis map: the values ``key`` of a sweep tree
     (``theta_fraction`` = f_θ/(f_θ + f_φ), or a stored array) as a colour map, labelled
     ``label``."""
-    plt = pyplot()
     x = np.asarray(t["coords"][t["axes"][0]], dtype=float)
     y = np.asarray(t["coords"][t["axes"][1]], dtype=float)
-    fig, ax = plt.subplots(figsize=(7, 5))
+    fig, ax = new_figure(figsize=(7, 5))
     values = theta_fraction(t) if key == "theta_fraction" else np.asarray(t[key], dtype=float)
     mesh = ax.pcolormesh(x, y, values.T, shading="nearest", cmap="viridis")
     fig.colorbar(mesh, ax=ax, label=label)

@@ -3,13 +3,12 @@ window's two edges and its tip) drawn over the sampled regime map of the same pl
 (object API; PNG + PDF with provenance, :func:`pipeline.outputs.save_figure`)."""
 from __future__ import annotations
 
-import matplotlib
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.colors import ListedColormap
+from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from pipeline.outputs import save_figure
+from pipeline.outputs import new_figure, save_figure
 from pipeline.scenes.figure_style import regime_color
 
 __all__ = ["map_labels", "tongues_figure"]
@@ -30,7 +29,6 @@ def tongues_figure(result: dict, sweep, path, label: str) -> list:
     per regime and locked ratio, and over it each tongue of ``result`` (the JSON of
     ``rbcshear tongues``): its lower and upper edges as lines with the traced points, its tip
     as a star. Writes ``path`` (.png, .pdf); returns the files written."""
-    matplotlib.use("Agg")
     second = result["plane"][1]
     labels = map_labels(sweep)
     present = sorted(set(labels.ravel().tolist()),
@@ -39,7 +37,7 @@ def tongues_figure(result: dict, sweep, path, label: str) -> list:
     grid = np.vectorize(index.get)(labels).astype(float)
     colors = [regime_color(c) for c in present]
     x, y = sweep.coords["U_e"], sweep.coords[second]
-    fig, ax = plt.subplots(figsize=(7.5, 5.5))
+    fig, ax = new_figure(figsize=(7.5, 5.5))
     ax.pcolormesh(x, y, grid.T, cmap=ListedColormap(colors), vmin=-0.5, vmax=len(present) - 0.5,
                   shading="nearest", alpha=0.55)
     handles = [Patch(color=c, alpha=0.55) for c in colors]
@@ -56,7 +54,7 @@ def tongues_figure(result: dict, sweep, path, label: str) -> list:
         for f in tongue.get("failures", []):
             if f.get("U_e") is not None:
                 ax.plot(f["U_e"], f[second], "x", color="r", ms=8)
-        handles.append(plt.Line2D([], [], color=color, lw=1.8, marker=".", mfc="k", mec="k"))
+        handles.append(Line2D([], [], color=color, lw=1.8, marker=".", mfc="k", mec="k"))
         names.append(f"{tongue['ratio']} traced (— lower, -- upper)")
     if result["plane"][1] == "eta_eff":
         ax.set_yscale("log")
@@ -67,5 +65,4 @@ def tongues_figure(result: dict, sweep, path, label: str) -> list:
                  fontsize=9)
     fig.tight_layout()
     files = save_figure(fig, path, label)
-    plt.close(fig)
     return files
