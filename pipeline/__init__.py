@@ -15,7 +15,8 @@ name with its signature: docs/api.md.
 - experiments:  CellParameters, threshold_stresses, tank_treading, read_measurements,
                 sample_population, infer (docs/experiments.md)
 - units:        reduced_shear_rate, shear_rate_per_s, reduced_inner_viscosity,
-                outer_viscosity_mpas, frequency_hz, time_unit_s (spec 0)
+                outer_viscosity_mpas, revolutions_per_second, half_turns_per_second,
+                time_unit_s (spec 0; frequency_hz is deprecated: it counted half-turns)
 - resources:    shipped_calibration_file, bundled_scenes_dir
 - cli:          main (the ``rbcshear`` command)
 """
@@ -39,7 +40,8 @@ _EXPORTS = {
     "experiments.population": ("sample_population",),
     "experiments.inference": ("infer",),
     "units": ("reduced_shear_rate", "shear_rate_per_s", "reduced_inner_viscosity",
-              "outer_viscosity_mpas", "frequency_hz", "time_unit_s"),
+              "outer_viscosity_mpas", "revolutions_per_second", "half_turns_per_second",
+              "frequency_hz", "time_unit_s"),
     "resources": ("shipped_calibration_file", "bundled_scenes_dir"),
     "cli": ("main",),
 }

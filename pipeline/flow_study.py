@@ -3,7 +3,7 @@
 
 Units: shear stress Pa, viscosities Pa·s inside (mPa·s at the command line), shear rate
 1/s, γ̇* = γ̇ η0 R0/μ (spec 0), strain = γ̇t, angles rad (and degrees in the names ``*_deg``),
-frequencies per γ̇ (rotations per unit strain) and per τ = η0R0/μ.
+frequencies per γ̇ (half-turns, changes of π, per unit strain) and per τ = η0R0/μ.
 
 One run: the relaxed rest state (spec 2.1) in unbounded simple shear at viscosity ratio λ
 (:mod:`mesh_sim.stokes`, :mod:`mesh_sim.stokes_double`, :mod:`mesh_sim.flow_run`), θ, φ, α13 sampled every

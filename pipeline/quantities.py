@@ -9,7 +9,9 @@ dataset, :mod:`pipeline.results`) and the printed tables (:func:`display_unit`).
 model that UDUNITS does not know: ``mu R0^2`` (energy in units of the shear modulus times
 R0², spec 0; 1 μR0² = 64.46 pN·μm) and ``tau-1`` (per time unit τ = η0R0/μ). The reduced
 model's quantities are dimensionless: times are strains t̃ = γ̇t, shear rates are
-γ̇* = γ̇τ, frequencies are rotations (changes of π, spec 1.4) per unit γ̇t.
+γ̇* = γ̇τ, frequencies f_θ, f_φ count half-turns (changes of π, spec 1.4) per unit γ̇t;
+a physical frequency is in revolutions (full 2π turns) per second, named ``_rev_per_s``
+(unit ``s-1``, printed rev/s). No key carries Hz: a half-turn rate is not a cycle rate.
 
 **Rules**, first match wins: an exact name in :data:`QUANTITIES`; a unit suffix of
 :data:`UNIT_SUFFIXES` (the package's naming convention: ``force_pN``, ``theta_mean_deg``);
@@ -20,15 +22,15 @@ from __future__ import annotations
 
 #: unit suffix of a key → (UDUNITS unit, the unit as printed); longer suffixes first
 UNIT_SUFFIXES = (("_pN_per_um", "pN/um", "pN/μm"), ("_n_per_m", "N/m", "N/m"),
-                 ("_per_s", "s-1", "1/s"), ("_mpas", "mPa s", "mPa·s"), ("_Pa", "Pa", "Pa"),
-                 ("_deg", "degree", "deg"), ("_rad", "rad", "rad"), ("_hz", "Hz", "Hz"),
+                 ("_rev_per_s", "s-1", "rev/s"), ("_per_s", "s-1", "1/s"), ("_mpas", "mPa s", "mPa·s"), ("_Pa", "Pa", "Pa"),
+                 ("_deg", "degree", "deg"), ("_rad", "rad", "rad"),
                  ("_um2", "um2", "μm²"), ("_um3", "um3", "μm³"), ("_um", "um", "μm"),
                  ("_pNum", "pN um", "pN·μm"), ("_pN", "pN", "pN"), ("_muR0sq", "mu R0^2", "μR0²"),
                  ("_J", "J", "J"), ("_seconds", "s", "s"), ("_s", "s", "s"),
                  ("_per_tau", "tau-1", "1/τ"), ("_per_gamma", "1", ""))
 
 _STRAIN = "1"
-_F = "rotations (changes of pi) per unit strain gamma_dot t"
+_F = "half-turns (changes of pi) per unit strain gamma_dot t"
 #: exact names → (unit, long name or None)
 QUANTITIES: dict[str, tuple[str, str | None]] = {
     # the reduced model's state and its statistics (spec 1)
@@ -53,6 +55,9 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "theta_rotations": ("1", "number of changes of pi of theta in the measured run"),
     "phi_rotations": ("1", "number of changes of pi of phi in the measured run"),
     "f_theta": ("1", "rotation frequency of theta, " + _F), "f_phi": ("1", "rotation frequency of phi, " + _F),
+    "f_theta_rev_per_s": ("s-1", "revolutions (2 pi turns) of theta per second = f_theta gamma_dot / 2"),
+    "f_phi_rev_per_s": ("s-1", "revolutions (2 pi turns) of the membrane phase phi per second "
+                                "= f_phi gamma_dot / 2 (the tank-treading frequency)"),
     "f_theta_stderr": ("1", "standard error of f_theta"), "f_phi_stderr": ("1", "standard error of f_phi"),
     "rotation_number": ("1", "f_theta/(f_theta + f_phi)"),
     "rotation_number_stderr": ("1", "standard error of the rotation number"),

@@ -8,12 +8,15 @@ mPa·s. The conversions (spec 0):
 - time unit τ = η0 R0 / μ, with η0 the outer (suspending) viscosity; γ̇* = γ̇ τ;
 - internal viscosity η_in = 0.01 Pa·s = 10 mPa·s, so η_in* = η_in / η0 (experiments
   vary η0 with η_in fixed: η_in* = 1 means η0 = 10 mPa·s);
-- frequencies: the reduced model reports f in rotations per unit γ̇t ("per γ̇"); a
-  rotation is a change of π of the angle (spec 1.4), so f [Hz] = f [per γ̇] × γ̇ [s⁻¹]
-  counts such half-turns per second (a full 2π turn of a material line is two of them).
+- frequencies: the reduced model counts half-turns: f_θ, f_φ are changes of π of the angle
+  per unit γ̇t ("per γ̇", spec 1.4). A physical frequency is given in revolutions (full 2π
+  turns) per second, f_rev [s⁻¹] = f [half-turns per γ̇] × γ̇ [s⁻¹] / 2
+  (:func:`revolutions_per_second`): f_φ = 0.2 half-turns per unit strain at γ̇ = 30 s⁻¹ is
+  6 half-turns, 3 revolutions of the membrane phase, per second.
+  No number is labelled Hz unless it counts full cycles of the thing named.
 
-Units in names: ``_per_s`` for s⁻¹, ``_mpas`` for mPa·s, ``_s`` for seconds, ``_hz`` for
-rotations per second. Functions accept scalars or numpy arrays.
+Units in names: ``_per_s`` for s⁻¹, ``_rev_per_s`` for revolutions per second, ``_mpas``
+for mPa·s, ``_s`` for seconds. Functions accept scalars or numpy arrays.
 """
 from __future__ import annotations
 
@@ -69,13 +72,32 @@ def outer_viscosity_mpas(eta_in_star, inner_viscosity_mpas=INNER_VISCOSITY_MPAS)
         _positive("reduced inner viscosity eta_in*", eta_in_star)
 
 
-def frequency_hz(f_per_shear_rate, shear_rate_per_s_value):
-    """Rotations (changes of π) per second from rotations per unit γ̇t and γ̇ in s⁻¹."""
+def half_turns_per_second(f_per_shear_rate, shear_rate_per_s_value):
+    """Half-turns (changes of π) per second from half-turns per unit γ̇t (the reduced
+    model's f_θ, f_φ) and γ̇ in s⁻¹: f × γ̇."""
     return np.asarray(f_per_shear_rate, dtype=float) * np.asarray(shear_rate_per_s_value, dtype=float)
 
 
+def revolutions_per_second(f_per_shear_rate, shear_rate_per_s_value):
+    """Revolutions (full 2π turns of the angle) per second, s⁻¹, from half-turns per unit γ̇t
+    (the reduced model's f_θ, f_φ) and γ̇ in s⁻¹: f × γ̇ / 2. For φ this is the
+    tank-treading frequency of a material point that experiments report."""
+    return 0.5 * half_turns_per_second(f_per_shear_rate, shear_rate_per_s_value)
+
+
+def frequency_hz(f_per_shear_rate, shear_rate_per_s_value):
+    """Deprecated (it counted half-turns per second under the name Hz): the same numbers as
+    :func:`half_turns_per_second`; use :func:`revolutions_per_second` for a frequency."""
+    import warnings
+
+    warnings.warn("pipeline.units.frequency_hz counts half-turns (changes of pi) per second, not "
+                  "cycles; use half_turns_per_second or revolutions_per_second", DeprecationWarning,
+                  stacklevel=2)
+    return half_turns_per_second(f_per_shear_rate, shear_rate_per_s_value)
+
+
 def frequency_per_tau(f_per_shear_rate, reduced_rate):
-    """Rotations per τ from rotations per unit γ̇t: multiply by γ̇*."""
+    """Half-turns per τ from half-turns (changes of π) per unit γ̇t: multiply by γ̇*."""
     return np.asarray(f_per_shear_rate, dtype=float) * np.asarray(reduced_rate, dtype=float)
 
 
@@ -95,5 +117,6 @@ def describe_inner_viscosity(outer_viscosity: float,
 
 __all__ = ["R0_UM", "R0_M", "SHEAR_MODULUS_N_PER_M", "INNER_VISCOSITY_MPAS", "time_unit_s",
            "reduced_shear_rate", "shear_rate_per_s", "reduced_inner_viscosity",
-           "outer_viscosity_mpas", "frequency_hz", "frequency_per_tau",
+           "outer_viscosity_mpas", "half_turns_per_second", "revolutions_per_second", "frequency_hz",
+           "frequency_per_tau",
            "describe_shear_rate", "describe_inner_viscosity"]

@@ -1,8 +1,9 @@
 """Observables of a run (spec 1.4): rotation frequencies with standard errors, the
 regime with its confidence, the return map and the swinging statistics.
 
-Conventions: a change of π of an angle is one rotation; frequencies are rotations per
-unit t̃ = γ̇ t ("per γ̇"); multiply by γ̇* for rotations per τ. θ decreases while the
+Conventions: a change of π of an angle is one rotation (a half-turn); frequencies are such
+half-turns per unit t̃ = γ̇ t ("per γ̇"); multiply by γ̇* for half-turns per τ, halve for
+revolutions (2π turns). θ decreases while the
 cell tumbles and φ decreases while the membrane tank-treads, so the rotation counts
 are of downward section crossings (θ = π/2 − nπ, φ = −mπ).
 """

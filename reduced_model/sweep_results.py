@@ -1,6 +1,6 @@
 """The result of a sweep (spec 1.4 phase diagrams): :class:`SweepResult`, arrays over the
 grid — regime codes (:data:`REGIME_CODES`), the ratio p, q of locked states (0 elsewhere),
-f_θ, f_φ (rotations per unit t̃ = γ̇t, "per γ̇") with standard errors, the rotation number
+f_θ, f_φ (rotations, i.e. half-turns or changes of π, per unit t̃ = γ̇t, "per γ̇") with standard errors, the rotation number
 f_θ/f_φ with its standard error, rotation counts, swinging statistics, final states and
 integrator status — and :class:`SweepChunk`, one finished chunk of a sweep.
 """

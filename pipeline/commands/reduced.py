@@ -131,7 +131,7 @@ def classify_handler(args) -> dict:
     result = classify(model, accuracy_from_args(args), args.initial)
     out = {"model": args.model, "regime": result.regime, "ratio": result.ratio,
            "f_theta": result.f_theta, "f_phi": result.f_phi,
-           "frequency_units": "rotations per unit γ̇t (per γ̇); *_per_tau: per τ = η0 R0/μ"}
+           "frequency_units": "half-turns (changes of π) per unit γ̇t (per γ̇); *_per_tau: per τ = η0 R0/μ"}
     out.update({k: v for k, v in result.as_dict().items() if k not in out})
     if args.model == "fixed":
         out["U_e"] = model.U_e

@@ -18,7 +18,7 @@
 
     rbcshear sweep --model {fixed,deformable} ... --U-e LO,HI,N | --shear-rate LO,HI,N
                    [--log] [--continuation {none,up,down}] [--workers N] [--json]
-        → the regime, ratio, f_theta, f_phi (per γ̇) and rotation number at each point.
+        → the regime, ratio, f_theta, f_phi (half-turns per γ̇) and rotation number at each point.
 
 JSON keys ``lower``, ``upper``, ``shear_rate_tb``, ``shear_rate_tt`` are part of the
 interface. Bad arguments give one line naming the argument and exit status 2.
@@ -279,7 +279,7 @@ def sweep_handler(args) -> dict:
             "f_theta_stderr": res.f_theta_stderr, "f_phi_stderr": res.f_phi_stderr,
             "rotation_number": res.rotation_number, "section_phi": res.section_phi,
             "continuation": res.continuation, "seconds": res.seconds,
-            "frequency_units": "rotations per unit γ̇t (per γ̇)"}
+            "frequency_units": "half-turns (changes of π) per unit γ̇t (per γ̇)"}
 
 
 def print_sweep(result: dict) -> None:
@@ -294,7 +294,7 @@ def print_sweep(result: dict) -> None:
         frac = ft / (ft + fp) if ft + fp > 0 else float("nan")
         print(f"{x:14.8g} {result['regime'][i]:>13s} {(f'{r[0]}:{r[1]}' if r else '-'):>6s} "
               f"{ft:12.6g} {fp:12.6g} {result['rotation_number'][i]:11.5g} {frac:17.5g}")
-    print("(frequencies in rotations, changes of π, per unit γ̇t)")
+    print("(frequencies in half-turns, changes of π, per unit γ̇t)")
     print(f"({result['seconds']:.2f} s; continuation: {result['continuation']})")
 
 

@@ -202,7 +202,7 @@ def _fig_comparison_curves(ctx, folder, written):
         ax.set_xlabel(r"$\dot\gamma^*$")
         ax.legend(fontsize=7)
     axes[1].set_yscale("log")
-    axes[0].set_ylabel("rotations per unit $\\dot\\gamma t$")
+    axes[0].set_ylabel("half-turns (changes of $\\pi$) per unit $\\dot\\gamma t$")
     axes[1].set_ylabel("peak-to-peak amplitude")
     axes[0].set_title("frequencies (dotted: γ̇*_tb, dash-dot: γ̇*_tt)", fontsize=9)
     axes[1].set_title("swinging in tank-treading", fontsize=9)

@@ -15,11 +15,11 @@ from pipeline.outputs import new_figure
 
 
 def fig_staircase_frequencies(ctx, folder, written, sweeps):
-    """Figure ``NAME_frequencies``: f_θ and f_φ per γ̇ (and in Hz when the shear rate in s⁻¹ is
-    known) along a staircase's sweep axis."""
+    """Figure ``NAME_frequencies``: f_θ and f_φ in half-turns per unit strain (and in
+    revolutions per second when the shear rate in s⁻¹ is known) along a staircase's sweep axis."""
     any_tree = next(iter(sweeps.values()))
-    has_hz = np.isfinite(np.asarray(any_tree.get("f_phi_hz", [np.nan]), dtype=float)).any()
-    fig, axes = new_figure(3 if has_hz else 2, 1, figsize=(7, 7.5 if has_hz else 5.5), sharex=True)
+    has_rev = np.isfinite(np.asarray(any_tree.get("f_phi_rev_per_s", [np.nan]), dtype=float)).any()
+    fig, axes = new_figure(3 if has_rev else 2, 1, figsize=(7, 7.5 if has_rev else 5.5), sharex=True)
     for n, t in sweeps.items():
         x = np.asarray(t["coords"][t["axes"][0]], dtype=float)
         tag = "" if len(sweeps) == 1 else f" ({n.replace('sweep_', '')})"
@@ -28,17 +28,17 @@ def fig_staircase_frequencies(ctx, folder, written, sweeps):
         axes[0].plot(x, t["f_phi"], style, lw=1, label=r"$f_\phi/\dot\gamma$" + tag)
         labels = regime_labels(t).ravel()
         regime_scatter(axes[1], x, theta_fraction(t).ravel(), labels, annotate=len(sweeps) == 1)
-        if has_hz:
-            axes[2].plot(x, t["f_theta_hz"], style, lw=1, label=r"$f_\theta$ (Hz)" + tag)
-            axes[2].plot(x, t["f_phi_hz"], style, lw=1, label=r"$f_\phi$ (Hz)" + tag)
-    axes[0].set_ylabel("rotations per unit $\\dot\\gamma t$")
+        if has_rev:
+            axes[2].plot(x, t["f_theta_rev_per_s"], style, lw=1, label=r"$f_\theta$" + tag)
+            axes[2].plot(x, t["f_phi_rev_per_s"], style, lw=1, label=r"$f_\phi$" + tag)
+    axes[0].set_ylabel("half-turns (changes of $\\pi$) per unit $\\dot\\gamma t$")
     axes[0].legend(fontsize=8)
     axes[1].set_ylabel(r"$f_\theta/(f_\theta+f_\phi)$")
     handles, labs = axes[1].get_legend_handles_labels()
     uniq = dict(zip(labs, handles))
     axes[1].legend(uniq.values(), uniq.keys(), fontsize=7, ncol=4)
-    if has_hz:
-        axes[2].set_ylabel("rotations per second (Hz)")
+    if has_rev:
+        axes[2].set_ylabel("revolutions (2$\\pi$) per second (1/s)")
         axes[2].legend(fontsize=8)
     for ax in axes:
         if is_log_spaced(any_tree):

@@ -1,6 +1,6 @@
 """From a scene's model and one point of its grid to the reduced model that runs it: the
 point's parameters in reduced units, the model object (fixed shape, deformable cell), the
-integration and section-map settings, frequencies in Hz where γ̇ is known.
+integration and section-map settings, frequencies in revolutions per second where γ̇ is known.
 """
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ def point_params(model: dict, point: dict) -> dict:
     """Reduced parameters of one point: the scene's base model (``ModelSpec.key_params``)
     with the swept/varied values of ``point`` ({parameter: (value, units)}) converted
     from physical units where needed. Adds shear_rate_per_s and outer_viscosity (mPa·s)
-    where they are known (for frequencies in Hz)."""
+    where they are known (for frequencies in revolutions per second)."""
     kind = model["kind"]
     inner = model["inner_viscosity"]
     p = {"kind": kind, "potential": model["potential"]}
@@ -129,9 +129,10 @@ def make_map_settings(d: dict):
 
 
 def physical_frequencies(points_params: list, f: np.ndarray) -> np.ndarray:
-    """f (per γ̇, flat) in Hz where a point's γ̇ in s⁻¹ is known (else NaN)."""
+    """f (half-turns per unit γ̇t, flat) as revolutions per second (s⁻¹, f γ̇/2) where a
+    point's γ̇ in s⁻¹ is known (else NaN)."""
     rate = np.array([pp.get("shear_rate_per_s", math.nan) for pp in points_params], dtype=float)
-    return U.frequency_hz(np.asarray(f, dtype=float).ravel(), rate)
+    return U.revolutions_per_second(np.asarray(f, dtype=float).ravel(), rate)
 
 
 __all__ = ["grid_points", "point_params", "ModelFactory", "make_accuracy",

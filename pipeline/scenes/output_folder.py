@@ -9,8 +9,8 @@
 - ``NAME_scene.toml``: the scene as it was run;
 - for a calibration, the potentials file it wrote.
 
-Frequencies are rotations (changes of π) per unit γ̇t ("per γ̇") unless named ``_hz``
-(per second, where γ̇ in s⁻¹ is known) or ``_per_tau``.
+Frequencies count half-turns (changes of π) per unit γ̇t ("per γ̇") unless named
+``_rev_per_s`` (revolutions, full 2π turns, per second, where γ̇ in s⁻¹ is known) or ``_per_tau``.
 """
 from __future__ import annotations
 

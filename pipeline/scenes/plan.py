@@ -133,7 +133,8 @@ def units_used(scene: Scene) -> dict:
                     scene.compute in EXPERIMENT_COMPUTES)
     out = {"input": "physical" if physical else "reduced",
            "time": "t̃ = γ̇t (durations in units of 1/γ̇)",
-           "frequencies": "rotations (changes of π) per unit γ̇t; per τ = f·γ̇*; Hz where γ̇ in s⁻¹ is known"}
+           "frequencies": ("f_θ, f_φ in half-turns (changes of π) per unit γ̇t; per τ = f·γ̇*; "
+                           "*_rev_per_s in revolutions (2π turns) per second = f·γ̇/2 where γ̇ in s⁻¹ is known")}
     out.update(m.units)
     for a in scene.axes:
         if a.units == "1/s":

@@ -1,6 +1,6 @@
 """The key numbers of a scene (what a report, ``--json`` and the summary lead with, per compute
-kind: :func:`key_numbers`) and the Markdown report (:func:`report_text`). Frequencies are rotations
-(changes of π) per unit γ̇t ("per γ̇") unless named ``_hz`` (per second, γ̇ in s⁻¹ known) or ``_per_tau``.
+kind: :func:`key_numbers`) and the Markdown report (:func:`report_text`). Frequencies count half-turns (changes
+of π) per unit γ̇t ("per γ̇") unless named ``_rev_per_s`` (revolutions per second, γ̇ in s⁻¹ known) or ``_per_tau``.
 """
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from pipeline.scenes.family_scene import family_numbers
 from pipeline.scenes.flow_scenes import FLOW_NUMBERS, flow_report_lines
 from pipeline.scenes.plan import units_used
 from pipeline.scenes.report_paper import PAPER_NUMBERS
-from pipeline.units import shear_rate_per_s
+from pipeline.units import revolutions_per_second, shear_rate_per_s
 
 
 def regime_labels(tree) -> np.ndarray:
@@ -102,9 +102,9 @@ def _trajectory_numbers(r: dict, c: str) -> dict:
             item["shear_rate"] = _finite(pt["shear_rate"])
         if "U_e" in pt:
             item["U_e"] = _finite(pt["U_e"])
-        if "f_theta_hz" in run:
-            item.update(shear_rate_per_s=_finite(pt.get("shear_rate_per_s")),
-                        f_theta_hz=_finite(run["f_theta_hz"]), f_phi_hz=_finite(run["f_phi_hz"]))
+        if "f_theta_rev_per_s" in run:
+            item.update(shear_rate_per_s=_finite(pt.get("shear_rate_per_s")), f_theta_rev_per_s=_finite(
+                run["f_theta_rev_per_s"]), f_phi_rev_per_s=_finite(run["f_phi_rev_per_s"]))
         runs.append(item)
     out["runs"] = runs
     out["vary"] = r["trajectory"].get("vary")
@@ -418,7 +418,7 @@ def _comparison_points(points, outer_viscosity) -> list:
             # False: the run visited α13 outside the range the set was fitted on
             item["within_fitted_range"] = bool(r.get("within_fitted_range"))
         if g and f is not None and outer_viscosity:
-            item["f_phi_hz"] = f * float(shear_rate_per_s(g, outer_viscosity))
+            item["f_phi_rev_per_s"] = float(revolutions_per_second(f, shear_rate_per_s(g, outer_viscosity)))
         out.append(item)
     return out
 

@@ -135,8 +135,9 @@ def _run_trajectory(ctx: Context, stage):
                "alpha13": y[:, 2], "classification": to_tree(cls.as_dict())}
         if "shear_rate_per_s" in pp:
             run["t_seconds"] = t / pp["shear_rate_per_s"]
-            run["f_theta_hz"] = float(cls.f_theta * pp["shear_rate_per_s"])
-            run["f_phi_hz"] = float(cls.f_phi * pp["shear_rate_per_s"])
+            # revolutions (2π) per second: f_θ, f_φ count half-turns per unit strain
+            run["f_theta_rev_per_s"] = float(U.revolutions_per_second(cls.f_theta, pp["shear_rate_per_s"]))
+            run["f_phi_rev_per_s"] = float(U.revolutions_per_second(cls.f_phi, pp["shear_rate_per_s"]))
         runs[f"run_{i}"] = run
         bar.update(1)
     bar.close()
@@ -144,7 +145,9 @@ def _run_trajectory(ctx: Context, stage):
 
 
 def sweep_tree(result, axes: list, pparams: list) -> dict:
-    """A SweepResult as a result tree, with the grid and the physical frequencies."""
+    """A SweepResult as a result tree, with the grid and the physical frequencies
+    (``f_theta_rev_per_s``, ``f_phi_rev_per_s``: revolutions per second, NaN where γ̇ in s⁻¹
+    is not known)."""
     d = {}
     for name, arr in result.arrays():
         if name.startswith("swinging/"):
@@ -158,8 +161,8 @@ def sweep_tree(result, axes: list, pparams: list) -> dict:
     d["axes"] = [a["parameter"] for a in axes]
     d["axis_units"] = [a["units"] for a in axes]
     d["continuation"] = result.continuation
-    d["f_theta_hz"] = physical_frequencies(pparams, result.f_theta).reshape(shape)
-    d["f_phi_hz"] = physical_frequencies(pparams, result.f_phi).reshape(shape)
+    d["f_theta_rev_per_s"] = physical_frequencies(pparams, result.f_theta).reshape(shape)
+    d["f_phi_rev_per_s"] = physical_frequencies(pparams, result.f_phi).reshape(shape)
     for name in ("shear_rate_per_s", "outer_viscosity", "eta_in", "U_e", "eta_eff"):
         if any(name in pp for pp in pparams):
             d[f"point_{name}"] = np.array([pp.get(name, math.nan) for pp in pparams],

@@ -201,7 +201,7 @@ def test_deformable_counts_agree_with_the_transition_search(here):
     assert row["shear_rate_tb_per_s"] == pytest.approx(g_tb / tau, rel=1e-9)
 
 
-def test_physical_inputs_give_hertz_and_seconds(here):
+def test_physical_inputs_give_revolutions_per_second_and_seconds(here):
     result, st = run(here, "phys", """\
     name = "NAME"
     compute = "trajectory"
@@ -222,7 +222,9 @@ def test_physical_inputs_give_hertz_and_seconds(here):
     assert runv["point"]["shear_rate"] == pytest.approx(30.0 * tau, rel=1e-9)
     assert runv["point"]["eta_in"] == pytest.approx(0.5)
     assert runv["classification"]["regime"] == "TT"        # γ̇* ≈ 0.33 ≫ γ̇*_tt
-    assert runv["f_phi_hz"] == pytest.approx(runv["classification"]["f_phi"] * 30.0, rel=1e-12)
+    # revolutions per second: f_φ counts half-turns per unit strain, γ̇ = 30 s⁻¹
+    assert runv["f_phi_rev_per_s"] == pytest.approx(runv["classification"]["f_phi"] * 30.0 / 2, rel=1e-12)
+    assert "f_phi_hz" not in runv
     np.testing.assert_allclose(runv["t_seconds"], runv["t"] / 30.0, rtol=1e-12)
     assert result["units"]["input"] == "physical"
     csv = here / "out" / "phys" / "phys_trajectory_0.csv"

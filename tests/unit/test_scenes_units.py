@@ -25,11 +25,31 @@ def test_viscosity_round_trip(eta0, inner):
 
 
 @given(f=st.floats(min_value=0, max_value=10), rate=positive, eta0=positive)
-def test_hz_per_tau_and_per_shear_rate_agree(f, rate, eta0):
-    """f per γ̇ × γ̇ = f per τ / τ: the same rotations per second."""
+def test_per_second_per_tau_and_per_shear_rate_agree(f, rate, eta0):
+    """f per γ̇ × γ̇ = f per τ / τ: the same half-turns per second; a revolution is two of
+    them (one frequency convention, issue 24 item 2)."""
     reduced = U.reduced_shear_rate(rate, eta0)
     per_tau = U.frequency_per_tau(f, reduced)
-    assert U.frequency_hz(f, rate) == pytest.approx(per_tau / U.time_unit_s(eta0), rel=1e-12, abs=1e-300)
+    half_turns = U.half_turns_per_second(f, rate)
+    assert half_turns == pytest.approx(per_tau / U.time_unit_s(eta0), rel=1e-12, abs=1e-300)
+    assert U.revolutions_per_second(f, rate) == pytest.approx(half_turns / 2, rel=1e-12, abs=1e-300)
+
+
+def test_frequency_hz_is_deprecated_and_keeps_its_old_numbers():
+    with pytest.warns(DeprecationWarning, match="half-turns"):
+        assert U.frequency_hz(0.2, 30.0) == pytest.approx(6.0)
+
+
+def test_no_vocabulary_unit_is_hz():
+    """A rate of half-turns is not a cycle rate: no key of the vocabulary carries Hz, and a
+    _rev_per_s key is revolutions per second."""
+    from pipeline.quantities import QUANTITIES, UNIT_SUFFIXES, describe, display_unit
+
+    assert all(u != "Hz" for _, u, _ in UNIT_SUFFIXES)
+    assert all(u != "Hz" for u, _ in QUANTITIES.values())
+    assert describe("f_phi_rev_per_s")[0] == "s-1" and display_unit("f_phi_rev_per_s") == "rev/s"
+    assert "revolutions" in QUANTITIES["f_phi_rev_per_s"][1]
+    assert "half-turns" in QUANTITIES["f_phi"][1]
 
 
 def test_spec_worked_numbers():
