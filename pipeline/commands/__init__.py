@@ -58,10 +58,11 @@ def format_value(v, spec: str = ".4g") -> str:
     return str(v)
 
 
-def split_list(flag: str, value, item=finite_float, unit: str = "", count=None) -> list:
+def split_list(flag: str, value, item=finite_float, unit: str = "", count=None, example: str = "") -> list:
     """The one parse of every list-valued option: ``'0,50,100'`` (or the tokens
     ``['0', '50,100']`` of the older space-separated form, or a list of values) → a list of
-    ``item(token)``; ``count`` (an int or a tuple of allowed lengths) bounds how many.
+    ``item(token)``; ``count`` (an int or a tuple of allowed lengths) bounds how many;
+    ``example`` is the value the error message shows (default: one of the right length).
 
     One-line ValueError naming the flag, the value and what is accepted (comma-separated
     values of the item's kind, in ``unit``), e.g. ``--forces '0,,5': expected comma-separated
@@ -71,22 +72,23 @@ def split_list(flag: str, value, item=finite_float, unit: str = "", count=None) 
     kind = "numbers" if item in (float, finite_float) else ("integers" if item in (int, positive_int,
                                                                                    non_negative_int) else "values")
     accepted = f"comma-separated {kind}{(' in ' + unit) if unit else ''}"
+    example = example or _example(item, count)
     items = [t.strip() for tok in tokens for t in tok.split(",")]
     if not items or any(t == "" for t in items):
-        raise ValueError(f"{flag} {text!r}: an empty value; expected {accepted}, e.g. {_example(item, count)}")
+        raise ValueError(f"{flag} {text!r}: an empty value; expected {accepted}, e.g. {example}")
     values = []
     for t in items:
         try:
             values.append(item(t))
         except (ValueError, TypeError, _argparse.ArgumentTypeError) as exc:
             raise ValueError(f"{flag} {text!r}: {t!r} is not accepted ({exc}); expected {accepted}, "
-                             f"e.g. {_example(item, count)}") from None
+                             f"e.g. {example}") from None
     if count is not None:
         allowed = (count,) if isinstance(count, int) else tuple(count)
         if len(values) not in allowed:
             n = " or ".join(str(a) for a in allowed)
             raise ValueError(f"{flag} {text!r}: expected {n} {accepted}, got {len(values)}, "
-                             f"e.g. {_example(item, count)}")
+                             f"e.g. {example}")
     return values
 
 
@@ -109,18 +111,20 @@ class CommaList(_argparse.Action):
     """argparse action of every list-valued option: comma-separated values
     (``--forces 0,50,100``), parsed by :func:`split_list` into a list of ``item`` values.
     The older space-separated form (``--axes 1 0.25 1``) is still read. ``count`` bounds
-    the number of values, ``unit`` names their unit in errors; ``repeatable=True`` extends
+    the number of values, ``unit`` names their unit and ``example`` a good value in errors;
+    ``repeatable=True`` extends
     the list when the flag is given again. A bad value is a usage error: one line, exit 2."""
 
     def __init__(self, option_strings, dest, item=finite_float, count=None, unit="", repeatable=False,
-                 nargs=None, **kwargs):
+                 example="", nargs=None, **kwargs):
         self.item, self.count, self.unit, self.repeatable = item, count, unit, repeatable
+        self.example = example
         super().__init__(option_strings, dest, nargs="+", **kwargs)
 
     def __call__(self, parser, namespace, values, option_string=None):
         flag = option_string or self.dest
         try:
-            parsed = split_list(flag, values, self.item, self.unit, self.count)
+            parsed = split_list(flag, values, self.item, self.unit, self.count, self.example)
         except ValueError as exc:   # argparse names the flag: the message starts at the value
             raise _argparse.ArgumentError(self, str(exc)[len(flag) + 1:]) from None
         previous = getattr(namespace, self.dest, None)

@@ -58,9 +58,9 @@ def register(subparsers) -> None:
         description="Turn the membrane material by each phi along the surface, hold it there, relax (zero "
                     "force and optionally at given alpha13), and fit F(phi) - F(0) to E0 sin^2 phi (F0), "
                     "E0 sin^4 phi (F4) and E0 sin^2 theta (Fa) (spec 2.5).")
-    p.add_argument("--phi", action=CommaList, unit="degrees", default=DEFAULT_PHI, metavar="P1,P2,...",
+    p.add_argument("--phi", action=CommaList, unit="degrees", example="0,22.5,45", default=DEFAULT_PHI, metavar="P1,P2,...",
                    help=f"material phases in degrees, comma-separated (default {DEFAULT_PHI})")
-    p.add_argument("--alpha13", action=CommaList, repeatable=True, default=None, metavar="A1,A2,...",
+    p.add_argument("--alpha13", action=CommaList, repeatable=True, example="-0.1,0.05", default=None, metavar="A1,A2,...",
                    help="also hold each phase at these alpha13 values (displacement control), "
                         "comma-separated, e.g. --alpha13=-0.1,0.05; repeatable")
     p.add_argument("--step", type=finite_float, default=STEP_DEG, metavar="DEG",
@@ -74,7 +74,7 @@ def register(subparsers) -> None:
 
 def parse_phi(text) -> list:
     """--phi: comma-separated finite numbers (degrees, |φ| ≤ 360), 1..MAX_PHI of them."""
-    vals = split_list("--phi", text, float, "degrees")
+    vals = split_list("--phi", text, float, "degrees", example="0,22.5,45")
     text = join_list(text)
     bad = [v for v in vals if not (math.isfinite(v) and abs(v) <= 360.0)]
     if bad:

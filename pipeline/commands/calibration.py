@@ -111,7 +111,7 @@ def register(subparsers) -> None:
                    help="potentials file (default: the shipped data/calibration_N578.h5)")
     p.add_argument("--eta-in", type=finite_float, default=0.5, metavar="X", help="eta_in* (default 0.5; eta_mb* = 3.1 eta_in*)")
     p.add_argument("--potential", choices=("F0", "Fa"), default="F0", help="barrier form (default F0)")
-    p.add_argument("--shear-rates", action=CommaList, default="0.05,0.1,0.3,1", metavar="G1,G2,...",
+    p.add_argument("--shear-rates", action=CommaList, example="0.05,0.1,0.3,1", default="0.05,0.1,0.3,1", metavar="G1,G2,...",
                    help="gamma* values for the frequency/swinging table, comma-separated (default %(default)s)")
     p.add_argument("--tol", type=finite_float, default=1e-4, metavar="T",
                    help="absolute tolerance of gamma*_tb, gamma*_tt (default 1e-4)")
@@ -403,7 +403,7 @@ def print_holds(result: dict) -> None:
 # ------------------------------------------------------------------ compare
 def _parse_rates(text):
     # '0.1,,1' is a slip (a value left out), not two values: split_list refuses it
-    vals = split_list("--shear-rates", text, finite_float)
+    vals = split_list("--shear-rates", text, finite_float, example="0.05,0.1,0.3,1")
     if any(not v > 0 for v in vals):
         raise ValueError(f"--shear-rates {join_list(vals)!r}: expected comma-separated finite numbers > 0")
     return vals

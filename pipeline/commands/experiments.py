@@ -49,10 +49,10 @@ MAX_LEVEL = 6
 
 def _number_list(flag: str, text: str, unit: str) -> list[float]:
     """'10,25,50' → [10.0, 25.0, 50.0], each finite and > 0 (one-line ValueError)."""
-    values = split_list(flag, text, finite_float, unit)
+    values = split_list(flag, text, finite_float, unit, example="10,25,50")
     for v in values:
         if not v > 0:
-            raise ValueError(f"{flag}: {v:g} is not a number > 0; give values in {unit} separated by "
+            raise ValueError(f"{flag}: '{v:g}' is not a number > 0; give values in {unit} separated by "
                              f"commas, e.g. 10,25,50")
     return values
 
@@ -367,7 +367,7 @@ def print_population(result: dict) -> None:
 
 
 def _add_common(p, out: str, tol: float) -> None:
-    p.add_argument("--outer-viscosity", dest="outer_viscosity", action=CommaList, unit="mPa·s", required=True,
+    p.add_argument("--outer-viscosity", dest="outer_viscosity", action=CommaList, unit="mPa·s", example="10,25,50", required=True,
                    metavar="ETA1,ETA2,...",
                    help="outer (suspending medium) viscosities η0, mPa·s, comma-separated")
     p.add_argument("--coefficients", default="fixed",
@@ -421,7 +421,7 @@ def register(sub) -> None:
                    help="lognormal (default; median = the given cell) or normal (truncated at 0)")
     p.add_argument("--samples", type=positive_int, default=1000, help="cells (default 1000)")
     p.add_argument("--seed", type=non_negative_int, default=0, help="random seed, an integer >= 0 (default 0)")
-    p.add_argument("--shear-rates", dest="shear_rates", action=CommaList, unit="1/s", default=None,
+    p.add_argument("--shear-rates", dest="shear_rates", action=CommaList, unit="1/s", example="10,100,1000", default=None,
                    metavar="G1,G2,...",
                    help="shear rates γ̇ (1/s) for f/γ̇ and ⟨θ⟩, comma-separated (default: none)")
     p.add_argument("--level", type=positive_int, default=2,

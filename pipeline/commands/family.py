@@ -134,12 +134,13 @@ def register(sub) -> None:
     fam.required = True
     b = fam.add_parser("build", help="calibrate every node of a grid into one family file",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    b.add_argument("--kappa-star", dest="kappa_star", action=CommaList, item=str, required=True, metavar="K1,K2,...",
+    b.add_argument("--kappa-star", dest="kappa_star", action=CommaList, item=str, example="0.00155,0.0031", required=True,
+                   metavar="K1,K2,...",
                    help="kappa* = kappa/(mu R0^2) values, comma-separated (the spec's cell: 0.0031)")
-    b.add_argument("--sfs", action=CommaList, item=str, required=True, metavar="disc,V_SF,...",
+    b.add_argument("--sfs", action=CommaList, item=str, example="disc,0.9", required=True, metavar="disc,V_SF,...",
                    help="stress-free shapes: disc (the relaxed rest shape) and/or reduced volumes of a "
                         "stress-free oblate spheroid in (V*, 1), comma-separated")
-    b.add_argument("--reduced-volume", dest="reduced_volume", action=CommaList, item=str, required=True,
+    b.add_argument("--reduced-volume", dest="reduced_volume", action=CommaList, item=str, example="0.58,0.64", required=True,
                    metavar="V1,V2,...",
                    help="the cell's reduced volumes V*, comma-separated (the spec's cell: 0.64)")
     b.add_argument("--preset", default="standard", help="mesh accuracy preset: fast (N 300) or standard (N 578, default)")

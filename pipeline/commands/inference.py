@@ -60,7 +60,7 @@ def register(subparsers) -> None:
                    help="posterior (a population on a calibration family), least-squares (one cell, one "
                         "coefficient set), or auto (default): least squares when --fit names eta_mb_ratio, "
                         "barrier_scale or E0_scale or --coefficients is not a family, else the posterior")
-    p.add_argument("--fit", action=CommaList, item=str, default=None, metavar="P1,P2,...",
+    p.add_argument("--fit", action=CommaList, item=str, example="eta_mb,sfs", default=None, metavar="P1,P2,...",
                    help=f"parameters to fit, comma-separated; posterior: eta_mb (N*s/m), sfs, kappa, mu, v_star, eta_in (default "
                         f"{','.join(POSTERIOR_FIT)}); least squares: eta_mb_ratio (alias eta_mb), barrier_scale "
                         f"(alias E0_scale), eta_in (default {DEFAULT_FIT})")

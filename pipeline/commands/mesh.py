@@ -70,9 +70,9 @@ def register(subparsers) -> None:
         description="Stretch the RBC mesh between two end patches along x1 and report L1, L2, L3, "
                     "alpha13 and the energies at each equilibrium (spec 2.3).")
     group = s.add_mutually_exclusive_group(required=True)
-    group.add_argument("--forces", action=CommaList, unit="pN", metavar="F1,F2,...",
+    group.add_argument("--forces", action=CommaList, unit="pN", example="0,50,100", metavar="F1,F2,...",
                        help="force control: comma-separated forces in pN, visited in order (e.g. 0,50,100 or -1,-2)")
-    group.add_argument("--separations", action=CommaList, unit="um", metavar="D1,D2,...",
+    group.add_argument("--separations", action=CommaList, unit="um", example="8,9,10", metavar="D1,D2,...",
                        help="displacement control: comma-separated patch-centroid separations in um")
     _add_model_arguments(s)
     s.add_argument("--patch-fraction", type=float, default=None, metavar="X",

@@ -82,7 +82,7 @@ def test_negative_values_need_no_equals_sign():
     (["classify", "--model", "ks", "--axes", "1,0.25"],
      "argument --axes: '1,0.25': expected 3 comma-separated numbers, got 2"),
     (["stretch", "--forces", "0,,100"], "argument --forces: '0,,100': an empty value; expected "
-                                         "comma-separated numbers in pN"),
+                                         "comma-separated numbers in pN, e.g. 0,50,100"),
     (["stretch", "--forces", "0,x"], "'x' is not accepted"),
     (["tongues", "--map-points", "61,0"], "argument --map-points: '61,0': '0' is not accepted"),
 ])

@@ -150,7 +150,7 @@ def test_a_normal_distribution_is_truncated_at_zero_and_refused_when_too_wide():
     (["--spread", "mu=0.1,mu=0.2"], "given twice"),
     (["--distribution", "normal", "--spread", "eta_in=0.7"], "use --distribution lognormal"),
     (["--potential", "F4"], "F4 is a barrier of the fixed-shape model only"),
-    (["--shear-rates", "10,x"], "--shear-rates: 'x' is not a number > 0"),
+    (["--shear-rates", "10,x"], "--shear-rates: '10,x': 'x' is not accepted"),
     (["--coefficients", "/no/such.h5"], "no such file"),
 ])
 def test_bad_population_arguments_are_one_line_and_exit_2(capsys, argv, fragment):

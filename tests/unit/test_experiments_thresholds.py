@@ -92,9 +92,10 @@ def test_the_shipped_calibration_gives_thresholds(capsys):
 @pytest.mark.parametrize("argv,fragment", [
     (["--potential", "F4"], "F4 is a barrier of the fixed-shape model only"),
     (["--potential", "F9"], "accepted: F0, Fa"),
-    (["--outer-viscosity", "10,abc"], "--outer-viscosity: 'abc' is not a number > 0"),
+    (["--outer-viscosity", "10,abc"], "--outer-viscosity: '10,abc': 'abc' is not accepted"),
     (["--outer-viscosity", "10,-5"], "--outer-viscosity: '-5' is not a number > 0"),
-    (["--outer-viscosity", "10,,25"], "--outer-viscosity: '' is not a number > 0"),
+    (["--outer-viscosity", "10,,25"], "--outer-viscosity: '10,,25': an empty value; expected comma-separated "
+                                      "numbers in mPa·s, e.g. 10,25,50"),
     (["--coefficients", "/no/such/file.h5"], "no such file"),
     (["--inner-viscosity", "0"], "--inner-viscosity must be a finite number > 0"),
     (["--tol", "-1"], "--tol must be a finite number > 0"),
