@@ -415,7 +415,7 @@ def register(sub) -> None:
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     _add_common(p, "population", 1e-5)
     p.add_argument("--spread", default=None,
-                   help="relative standard deviations NAME=REL of mu, eta_in, eta_mb_ratio, v_star, barrier "
+                   help="relative standard deviations, comma-separated NAME=REL of mu, eta_in, eta_mb_ratio, v_star, barrier "
                         "(default mu=0.2,eta_in=0.3,eta_mb_ratio=0.2,v_star=0.05,barrier=0.3)")
     p.add_argument("--distribution", default="lognormal", choices=["lognormal", "normal"],
                    help="lognormal (default; median = the given cell) or normal (truncated at 0)")

@@ -158,7 +158,7 @@ def print_tongues(result: dict) -> None:
 def register(sub) -> None:
     p = sub.add_parser("tongues", help="Arnold tongues (p:q locking windows) traced in a parameter plane",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--ratio", default="1:1", help="P:Q[,P:Q...], f_θ : f_φ (default 1:1)")
+    p.add_argument("--ratio", default="1:1", help="locking ratios f_θ : f_φ, comma-separated P:Q,P:Q,... (default 1:1)")
     p.add_argument("--plane", default="U_e,eta_eff",
                    help="the parameter plane: U_e,eta_eff (default) or U_e,aspect (L2/L1)")
     p.add_argument("--range", action=CommaList, count=4, default=None,
