@@ -10,6 +10,10 @@ in their own shape; "stiff" means the capillary number Ca = η0 γ̇ R/μ is sma
 - :func:`jeffery_quarter_period`: a stiff prolate spheroid of aspect ratio r tumbles with the
   period T = 2π(r + 1/r)/γ̇ of Jeffery (1922), tan θ = −r tan(γ̇t/(r + 1/r)): from θ = 0 it
   reaches θ = −π/2 at the strain γ̇T/4 = (π/2)(r + 1/r);
+- :func:`rigid_limit_jeffery`: a *soft* prolate capsule (Ca = 1, tank-treading at λ = 1)
+  becomes a rigid particle as λ = η_in/η0 → ∞ (its inner viscosity stops the shape and
+  the membrane, Keller & Skalak 1982) and tumbles with Jeffery's period; the departure of the
+  quarter period from (π/2)(r + 1/r) is O(1/λ);
 - :func:`taylor_deformation`: an initially spherical capsule at small Ca takes the Taylor
   parameter D = (5/4)(2 + ν_s)/(1 + ν_s) · Ca, Ca = η0γ̇R/G_s, of Barthès-Biesel & Rallison
   (1981) (their E_s is the surface *shear* modulus) and the inclination π/4; the network's
@@ -33,7 +37,7 @@ from .mesh import sphere_mesh
 from .stokes import StokesFlow, vertex_areas_normals
 from .stokes_double import make_flow
 
-__all__ = ["R_CELL_UM", "shell", "ellipsoid_fit", "rigid_rotation", "jeffery_quarter_period",
+__all__ = ["R_CELL_UM", "shell", "ellipsoid_fit", "rigid_rotation", "jeffery_quarter_period", "rigid_limit_jeffery",
            "taylor_prediction", "taylor_deformation", "dissipation", "quadrature_errors", "convergence_order"]
 
 #: the RBC's R0 = (S/4π)^{1/2} for S = 135 μm² (spec 0)
@@ -63,8 +67,8 @@ def ellipsoid_fit(x):
     return 1.0 / np.sqrt(w), v
 
 
-def _run(x, model, strain, hold_area=False, observer=None, tol_um=2e-4, sample=0.05):
-    flow = StokesFlow(model.faces, ETA0, shear_rate=GAMMA)
+def _run(x, model, strain, hold_area=False, observer=None, tol_um=2e-4, sample=0.05, viscosity_ratio=1.0):
+    flow = make_flow(model.faces, ETA0, GAMMA, viscosity_ratio)
     dyn = MembraneDynamics(model, flow, hold_area=hold_area, hold_volume=True)
     res = integrate_flow(dyn, x, FlowSettings(strain=strain, tol_um=tol_um, sample_strain=sample),
                          observer)
@@ -93,19 +97,46 @@ def rigid_rotation(n, ca=0.005, strain=0.3):
                 taylor=float((semi[0] - semi[2]) / (semi[0] + semi[2])), report=res.report)
 
 
-def jeffery_quarter_period(n, aspect=2.0, ca=0.01):
-    """A stiff prolate spheroid, long axis on x1: dict with the strain at which θ first
-    reaches −π/2 (exact (π/2)(r + 1/r), a quarter of Jeffery's period) and the run's report."""
+def jeffery_quarter_period(n, aspect=2.0, ca=0.01, viscosity_ratio=1.0):
+    """A prolate spheroid capsule (stress-free in its shape, long axis on x1) at capillary
+    number ca and viscosity ratio λ: dict with the strain at which θ first reaches −π/2
+    (exact (π/2)(r + 1/r), a quarter of Jeffery's period, for a rigid body; NaN when θ does
+    not get there within that strain + 0.3), the smallest θ (rad) and the last φ (rad) of
+    the run, and the run's report."""
     mu = ETA0 * GAMMA * R_CELL_UM / ca
     x, model = shell(n, aspect=aspect, mu=mu, kappa=0.2 * mu / 6.0)
     tracker = BodyFrameTracker(x, model.faces)
     rows = []
     exact = 0.5 * math.pi * (aspect + 1.0 / aspect)
     _, res = _run(x, model, exact + 0.3, observer=lambda s, y: rows.append((s, *tracker.measure(y)[:3])),
-                  tol_um=1e-3, sample=0.1)
-    t, th = np.array(rows)[:, 0], np.array(rows)[:, 1]
+                  tol_um=1e-3, sample=0.1, viscosity_ratio=viscosity_ratio)
+    t, th, ph = np.array(rows)[:, 0], np.array(rows)[:, 1], np.array(rows)[:, 2]
     return dict(quarter_period_strain=_first_crossing(t, th, -0.5 * math.pi), exact=exact,
-                report=res.report)
+                theta_min=float(th.min()), phi_end=float(ph[-1]), report=res.report)
+
+
+def rigid_limit_jeffery(n, viscosity_ratios=(50.0, 100.0, 200.0, 400.0), aspect=2.0, ca=1.0):
+    """The rigid-particle limit λ → ∞ of a soft prolate capsule (Keller & Skalak 1982: above
+    a critical λ the tank-treading ellipsoid tumbles, and as λ → ∞ its membrane stops and its
+    angle obeys Jeffery 1922). Runs :func:`jeffery_quarter_period` at λ = 1 (where this capsule
+    tank-treads: θ stays above −π/2) and at each λ of ``viscosity_ratios`` (ascending,
+    doubling). Returns a dict: ``relative_errors`` (quarter period over (π/2)(r + 1/r),
+    minus 1, one per λ), ``order`` (p of err(λ) − err(2λ) ∝ λ^(−p), the least-squares slope of
+    the successive differences; 1 for an O(1/λ) departure), ``limit`` and ``slope`` of the
+    least-squares fit err = limit + slope/λ (``limit`` the quadrature's residue of the rigid
+    body), ``lambda_one`` (the λ = 1 run's dict) and ``runs``."""
+    lams = np.asarray(viscosity_ratios, dtype=float)
+    lambda_one = jeffery_quarter_period(n, aspect, ca, 1.0)
+    runs = [jeffery_quarter_period(n, aspect, ca, lam) for lam in lams]
+    err = np.array([r["quarter_period_strain"] / r["exact"] - 1.0 for r in runs])
+    diff = err[:-1] - err[1:]
+    order = (float(-np.polyfit(np.log(lams[:-1]), np.log(np.abs(diff)), 1)[0])
+             if len(diff) >= 2 and np.all(np.isfinite(diff)) and np.all(diff != 0) else math.nan)
+    ok = np.isfinite(err)
+    limit, slope = (np.linalg.lstsq(np.column_stack([np.ones(ok.sum()), 1.0 / lams[ok]]), err[ok], rcond=None)[0]
+                    if ok.sum() >= 2 else (math.nan, math.nan))
+    return dict(viscosity_ratios=lams, relative_errors=err, order=order, limit=float(limit), slope=float(slope),
+                lambda_one=lambda_one, runs=runs)
 
 
 def _first_crossing(t, y, level):

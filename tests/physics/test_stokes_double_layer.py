@@ -2,7 +2,9 @@
 the principal value ∮ T·n dS = −4π I (the identity the regularisation subtracts), rigid
 translation u = 2Rf/(3η0) and rotation u = Ω × x for every λ (a rigid interior has no
 viscous stress), with the first-order convergence fitted over N; and the capsule's Taylor
-parameter independent of λ at leading order (Barthès-Biesel & Rallison 1981)."""
+parameter independent of λ at leading order (Barthès-Biesel & Rallison 1981); and the λ-dependent
+rigid-particle limit: a soft spheroid capsule that tank-treads at λ = 1 tumbles with Jeffery's
+period as λ → ∞, its departure falling as 1/λ (docs/flow.md §3)."""
 import math
 
 import numpy as np
@@ -77,3 +79,33 @@ def test_taylor_parameter_does_not_depend_on_lambda():
     assert d3["report"]["status"] == "ok"
     assert d3["taylor"] == pytest.approx(d1["taylor"], rel=0.03)
     assert d3["inclination"] < d1["inclination"]
+
+
+def _assert_rigid_limit(r, err_last, limit):
+    lam1 = r["lambda_one"]
+    # λ = 1: the soft capsule (Ca = 1) tank-treads: θ never reaches −π/2, the membrane turns
+    assert lam1["report"]["status"] == "ok"
+    assert math.isnan(lam1["quarter_period_strain"]) and lam1["theta_min"] > -0.05
+    assert lam1["phi_end"] < -1.0
+    assert all(run["report"]["status"] == "ok" for run in r["runs"])
+    err = r["relative_errors"]
+    # large λ: Jeffery's quarter period (π/2)(r + 1/r), approached from above
+    assert np.all(err > 0) and np.all(np.diff(err) < 0)
+    assert err[1] < 0.04 and err[-1] < err_last                   # λ = 100, 400
+    assert r["order"] == pytest.approx(1.0, abs=0.1)               # err(λ) − err(2λ) ∝ 1/λ
+    assert abs(r["limit"]) < limit                                 # the residue at λ = ∞
+
+
+def test_soft_capsule_tumbles_as_a_rigid_spheroid_as_lambda_grows():
+    """N = 162, r = 2, Ca = 1, λ = 50, 100, 200, 400 (measured): quarter period +5.55 %,
+    +2.97 %, +1.71 %, +1.08 % from Jeffery's 3.927; order of the differences 1.02; the fit
+    err = 0.43 % + 2.55/λ. At λ = 1 the same capsule tank-treads: θ stays ≥ 0 and the membrane
+    phase φ turns by −1.38 rad within the run (strain 4.2)."""
+    _assert_rigid_limit(fc.rigid_limit_jeffery(162), err_last=0.015, limit=0.01)
+
+
+@pytest.mark.slow
+def test_soft_capsule_rigid_limit_at_642_vertices():
+    """N = 642 (measured): +5.11 %, +2.58 %, +1.33 %, +0.71 %; order 1.02; err = 0.07 % + 2.51/λ
+    (the residue at λ = ∞ falls with N, the 1/λ coefficient does not)."""
+    _assert_rigid_limit(fc.rigid_limit_jeffery(642), err_last=0.01, limit=0.003)
