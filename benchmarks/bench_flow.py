@@ -14,8 +14,8 @@
    only, and the rest state of 10 242 vertices would take minutes to build).
 
 Medians over repeats after compilation; the machine is shared (its load average is printed).
-fmm3dpy (a fast multipole method) would beat the O(N²) sum beyond a crossover of a few
-thousand vertices; it is not a dependency (docs/performance.md).
+The fast multipole sum (mesh_sim.stokes_fmm, fmm3dpy, optional) and its crossover are
+benchmarks/bench_fmm.py's (docs/performance.md §5b).
 """
 from __future__ import annotations
 

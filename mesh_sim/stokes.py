@@ -166,12 +166,16 @@ class StokesFlow:
 
     faces (F,3) of the outward-oriented mesh; eta0 the outer (= inner) viscosity in Pa·s
     (= pN·s/μm²); shear_rate γ̇ in 1/s. :meth:`velocity` gives u_i (μm/s) of eq. 3.2.
-    λ ≠ 1 is :class:`mesh_sim.stokes_double.ViscousContrastFlow` (``make_flow`` picks)."""
+    λ ≠ 1 is :class:`mesh_sim.stokes_double.ViscousContrastFlow` (``make_flow`` picks).
+    summation: the kernel of the sum, called as ``summation(x, force, area, normal, scale,
+    out)`` like :func:`stokeslet_sum`; None is the direct sum (``make_flow`` passes
+    :func:`mesh_sim.stokes_fmm.single_layer_sum`, the FMM beyond its crossover)."""
 
     faces: np.ndarray
     eta0: float
     shear_rate: float = 0.0
     viscosity_ratio: float = 1.0
+    summation: object = None
     _area: np.ndarray = field(default=None, init=False, repr=False)
     _normal: np.ndarray = field(default=None, init=False, repr=False)
 
@@ -201,7 +205,7 @@ class StokesFlow:
         if out is None:
             out = np.empty_like(x)
         vertex_areas_normals(x, self.faces, self._area, self._normal)
-        kernel = stokeslet_sum if len(x) >= PARALLEL_FROM else stokeslet_sum_serial
+        kernel = self.summation or (stokeslet_sum if len(x) >= PARALLEL_FROM else stokeslet_sum_serial)
         kernel(x, force, self._area, self._normal, self.scale, out)
         return out
 

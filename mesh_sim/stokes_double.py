@@ -30,6 +30,7 @@ from scipy.sparse.linalg import LinearOperator, gmres
 
 from .kernels import STRICT
 from .stokes import BLOCK, StokesFlow, vertex_areas_normals
+from .stokes_fmm import single_layer_sum
 
 __all__ = ["double_layer_sum", "ViscousContrastFlow", "make_flow"]
 
@@ -82,13 +83,19 @@ class ViscousContrastFlow:
     """Unbounded simple shear around a closed membrane of viscosity ratio λ ≠ 1 (eq. 3.8):
     the interface of :class:`mesh_sim.stokes.StokesFlow` (``disturbance``, ``velocity``,
     ``shear_rate``, ``eta0``), each call one GMRES solve; ``last_iterations`` and
-    ``last_residual`` say how it went (a solve that misses ``rtol`` raises RuntimeError)."""
+    ``last_residual`` say how it went (a solve that misses ``rtol`` raises RuntimeError);
+    ``summation`` the single layer's kernel, as in StokesFlow (the double layer is the direct
+    sum). The solver has no upper limit on λ: the six rigid-body modes have the eigenvalue
+    2/(1 + λ) of the operator of eq. 3.8, which GMRES resolves in a few more products (measured
+    from a cold start, N = 162 and 642: 10–11 products at λ = 2, 22–26 at λ = 50–400; the
+    rigid-particle limit up to λ = 400 is in tests/physics/test_stokes_double_layer.py)."""
 
     faces: np.ndarray
     eta0: float
     shear_rate: float = 0.0
     viscosity_ratio: float = 2.0
     rtol: float = 1e-8
+    summation: object = None
     last_iterations: int = 0
     last_residual: float = 0.0
     _single: StokesFlow = field(default=None, init=False, repr=False)
@@ -98,7 +105,7 @@ class ViscousContrastFlow:
         lam = float(self.viscosity_ratio)
         if not (math.isfinite(lam) and lam > 0):
             raise ValueError(f"viscosity_ratio={lam}: must be a finite number > 0")
-        self._single = StokesFlow(self.faces, self.eta0, self.shear_rate)
+        self._single = StokesFlow(self.faces, self.eta0, self.shear_rate, summation=self.summation)
         self.faces = self._single.faces
 
     @property
@@ -157,7 +164,9 @@ class ViscousContrastFlow:
 
 def make_flow(faces, eta0, shear_rate=0.0, viscosity_ratio=1.0):
     """:class:`~mesh_sim.stokes.StokesFlow` at λ = 1 (explicit), else
-    :class:`ViscousContrastFlow` (GMRES)."""
+    :class:`ViscousContrastFlow` (GMRES); the single layer by
+    :func:`mesh_sim.stokes_fmm.single_layer_sum` (the FMM from its crossover on, when fmm3dpy
+    is installed)."""
     if viscosity_ratio == 1.0:
-        return StokesFlow(faces, eta0, shear_rate)
-    return ViscousContrastFlow(faces, eta0, shear_rate, viscosity_ratio)
+        return StokesFlow(faces, eta0, shear_rate, summation=single_layer_sum)
+    return ViscousContrastFlow(faces, eta0, shear_rate, viscosity_ratio, summation=single_layer_sum)

@@ -42,6 +42,7 @@ MESH_SIM_LAYERS = (
     ("mesh_sim.phase_path",),
     # the membrane in flow: Stokes single layer, body-frame measures, time integration
     ("mesh_sim.stokes", "mesh_sim.flow_shape"),
+    ("mesh_sim.stokes_fmm",),
     ("mesh_sim.stokes_double",),
     ("mesh_sim.flow_run",),
     ("mesh_sim.flow_checks",),
