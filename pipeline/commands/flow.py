@@ -38,7 +38,8 @@ MAX_STRAIN = 2000.0
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "flow", help="the RBC mesh in simple shear flow (boundary integrals)",
-        description="Move the relaxed RBC mesh with unbounded simple shear (Stokes flow, viscosity ratio 1) "
+        description="Move the relaxed RBC mesh with unbounded simple shear (Stokes flow; viscosity ratio "
+                    "1 by the single layer, else the double layer and GMRES) "
                     "and report theta, phi, alpha13 against strain, the regime, <theta> and f/gamma with "
                     "errors estimated from two resolutions (docs/flow.md).")
     g = p.add_mutually_exclusive_group(required=True)
@@ -68,7 +69,8 @@ def flow_case(args):
     lam = args.viscosity_ratio
     if not 0.05 <= lam <= 20.0:
         raise ValueError(f"--viscosity-ratio {lam:g}: must lie in [0.05, 20] (at 0 the double-layer equation "
-                         f"is singular; beyond 20 it is tested nowhere)")
+                         f"is singular; beyond 20 only the rigid limit is tested, "
+                         f"in mesh_sim.flow_checks.rigid_limit_jeffery)")
     if args.outer_viscosity is not None and not args.outer_viscosity > 0:
         raise ValueError(f"--outer-viscosity {args.outer_viscosity:g}: must be > 0 mPa*s")
     eta0 = args.outer_viscosity * 1e-3 if args.outer_viscosity is not None else ETA_IN_PA_S / lam
