@@ -25,25 +25,15 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
-import statistics  # noqa: E402
 import time  # noqa: E402
 
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
-from machine import describe  # benchmarks/machine.py
+from machine import describe, median_time  # benchmarks/machine.py
 
 from mesh_sim.mesh import sphere_mesh  # noqa: E402
 from mesh_sim.stokes import (StokesFlow, stokeslet_sum, stokeslet_sum_numpy, stokeslet_sum_serial,  # noqa: E402
                              vertex_areas_normals)
-
-
-def median_time(fn, repeats):
-    out = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t)
-    return statistics.median(out)
 
 
 def sum_costs(ns, numpy_up_to, repeats):

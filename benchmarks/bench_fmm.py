@@ -19,24 +19,13 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
-import statistics  # noqa: E402
-import time  # noqa: E402
 
 import numpy as np  # noqa: E402
-from machine import describe  # benchmarks/machine.py
+from machine import describe, median_time  # benchmarks/machine.py
 
 from mesh_sim.mesh import sphere_mesh  # noqa: E402
 from mesh_sim.stokes import stokeslet_sum_serial, vertex_areas_normals  # noqa: E402
 from mesh_sim.stokes_fmm import FMM_EPS, FMM_FROM, fmm_available, stokeslet_sum_fmm  # noqa: E402
-
-
-def median_time(fn, repeats):
-    out = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t)
-    return statistics.median(out)
 
 
 def row(n, eps, repeats):

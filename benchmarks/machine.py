@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import os
 import platform
+import statistics
+import time
 
 
 def cpu_name() -> str:
@@ -25,3 +27,13 @@ def describe() -> str:
     load = os.getloadavg()
     return (f"{cpu_name()}; {os.cpu_count()} cores; numba {numba.__version__}, "
             f"numpy {np.__version__}; load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
+
+
+def median_time(fn, repeats: int) -> float:
+    """Median wall time (s) of ``repeats`` calls of ``fn()``."""
+    out = []
+    for _ in range(int(repeats)):
+        t = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t)
+    return statistics.median(out)

@@ -36,7 +36,7 @@ _BASE_FLAGS = (("--shear-modulus", "shear_modulus", "mu"), ("--bending-rigidity"
                ("--membrane-viscosity", "membrane_viscosity", "eta_mb"))
 
 
-def base_cell_of(args, model_box) -> dict:
+def base_cell_of(args, vsf_max) -> dict:
     """The base cell (values of the parameters not fitted, centres of log-normal priors) from
     the flags, each checked against its box (:data:`~pipeline.experiments.cell_space.CELL_PARAMETERS`)."""
     from pipeline.experiments.cell_space import CELL_PARAMETERS
@@ -58,7 +58,7 @@ def base_cell_of(args, model_box) -> dict:
         except ValueError:
             v = math.nan
         v_star = base.get("v_star", CELL_PARAMETERS["v_star"].default)
-        vmax = model_box
+        vmax = vsf_max
         if not (math.isfinite(v) and v_star <= v <= vmax):
             raise ValueError(f"--stress-free-volume {sf!r}: accepted disc or a reduced volume in "
                              f"[{v_star:g}, {vmax:g}] (the family's stress-free range)")

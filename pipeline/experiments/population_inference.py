@@ -227,7 +227,7 @@ def _fit(obs, model, names, settings, workers, progress, say):
             f"{'loaded' if 'loaded_from' in fine.meta else str(fine.meta.get('build_seconds_with_check')) + ' s'}")
         t2 = time.perf_counter()
         post = PopulationPosterior(fine, obs, model)
-        mp = maximum_a_posteriori(replace_start(post, np.clip(start, *post.bounds())), seed=settings.seed)
+        mp = maximum_a_posteriori(post, seed=settings.seed, start=start)
         run = sample_posterior(post, settings.walkers, settings.steps, settings.burn, settings.seed, start=mp["theta"])
         t_post += time.perf_counter() - t2
         say(f"posterior: {run['walkers']} walkers x {run['steps']} steps, tau_max {run['tau_max']:.0f}, "
@@ -262,22 +262,6 @@ def _at_surrogate_edge(post, run, model, names) -> list:
     return out
 
 
-class replace_start:
-    """A posterior whose :meth:`start` is a given θ (to start the MAP there)."""
-
-    def __init__(self, post, theta):
-        self._post, self._theta = post, np.asarray(theta, dtype=float)
-
-    def __getattr__(self, name):
-        return getattr(self._post, name)
-
-    def __call__(self, th):
-        return self._post(th)
-
-    def start(self):
-        return self._theta.copy()
-
-
 def infer_population(measurements, family, fit, base=None, potential="F0", settings: PosteriorSettings = PosteriorSettings(),
                      workers=None, progress=None, say=None, keep=None) -> dict:
     """The posterior of the population (see the module doc) of the fitted names ``fit``
@@ -291,7 +275,8 @@ def infer_population(measurements, family, fit, base=None, potential="F0", setti
     post, run, coarse, fine, t_sur, t_post = _fit(obs, model, fit, settings, workers, progress, say)
     summary = summarise(post, run)
     pred = predictive_groups(post, run["chain"], settings.draws, settings.seed, tt_surrogate=coarse)
-    med, qs = _predictive_quantiles(post, run["chain"], obs.groups, settings.draws, settings.seed, coarse)
+    med = [g["predicted_median"] for g in pred]
+    qs = [g["predicted_interval68"] + g["predicted_interval95"] for g in pred]
     groups = held_out_groups(obs, np.ones(len(obs), dtype=bool))
     scores = group_scores(groups, med, qs)
     dflt = defaults_groups(model, groups, obs.conditions, workers=workers)
@@ -300,16 +285,12 @@ def infer_population(measurements, family, fit, base=None, potential="F0", setti
     return {"fit": list(fit), "settings": dataclasses.asdict(settings), "base_cell": model.physical(model.base), "potential": potential,
             "family": family.source, "data": [str(m.path) for m in measurements],
             "observations": len(obs), "groups": len(obs.groups), "units": int(obs.unit.max() + 1),
-            **summary, "predictive": pred, "scores": _strip(scores), "defaults_scores": _strip(dscore),
+            **summary, "predictive": pred, "scores": scores, "defaults_scores": dscore,
             "surrogate": {"coarse": coarse.meta, "fine": fine.meta, "fine_box": _box(model, fit, fine),
                           "order": fine.order, "points": fine.points},
             "seconds": {"surrogates": round(t_sur, 1), "posterior": round(t_post, 1),
                         "total": round(time.perf_counter() - t0, 1)},
             "notes": notes, "_objects": {"posterior": post, "run": run, "model": model, "obs": obs, "coarse": coarse}}
-
-
-def _strip(scores):
-    return {k: v for k, v in scores.items()}
 
 
 def _box(model, names, s):

@@ -294,14 +294,15 @@ def _value_and_gradient(t, post, h):
     return float(v[0]), g
 
 
-def maximum_a_posteriori(post: PopulationPosterior, starts=None, seed=0) -> dict:
+def maximum_a_posteriori(post: PopulationPosterior, starts=None, seed=0, start=None) -> dict:
     """The maximum of log p (scipy's L-BFGS-B within the bounds, gradients by central
-    differences in one vectorised call, from the start and from ``starts`` more random
-    points of the means' box; the best kept)."""
+    differences in one vectorised call, from ``start`` (default :meth:`PopulationPosterior.start`,
+    clipped into the bounds) and from ``starts`` more random points of the means' box; the
+    best kept)."""
     rng = np.random.default_rng(seed)
     lo, hi = post.bounds()
     h = 1e-5 * (hi - lo)
-    x0s = [post.start()]
+    x0s = [post.start() if start is None else np.clip(np.asarray(start, dtype=float), lo, hi)]
     for _ in range(int(starts or 0)):
         x = post.start()
         x[:post.k] = post.lo + (post.hi - post.lo) * rng.random(post.k)
@@ -469,8 +470,9 @@ def predictive_groups(post: PopulationPosterior, chain, draws: int = 400, seed: 
     obs = obs or post.obs
     out = []
     for g, (y, ttf) in zip(obs.groups, predictive_samples(post, chain, obs.groups, draws, seed, tt_surrogate)):
-        p25, p50, p75, p2, p97 = np.percentile(y, [25, 50, 75, 2.5, 97.5])
+        p25, p50, p75, p2, p97, p16, p84 = np.percentile(y, [25, 50, 75, 2.5, 97.5, 16, 84])
         out.append(dict(g, predicted_median=float(p50), predicted_q25=float(p25), predicted_q75=float(p75),
+                        predicted_interval68=[float(p16), float(p84)],
                         predicted_interval95=[float(p2), float(p97)], tank_treading_fraction=ttf,
                         median_inside_predicted_quartiles=bool(p25 <= g["median"] <= p75),
                         quartiles_overlap=bool(p25 <= g["q75"] and g["q25"] <= p75)))

@@ -79,11 +79,20 @@ def means_figure(result: dict, out_dir, scene: str = "") -> list:
                 continue
             if i == j:
                 ax.hist(ch[:, i], bins=30, color="C0", alpha=0.7)
+                ax.set_ylabel("posterior samples", fontsize=8)
+                # a prior bound the samples reach is drawn: the histogram is cut there, not falling
+                lo, hi = post.model.coordinate_bounds(names[i])
+                span = ch[:, i].max() - ch[:, i].min()
+                for b in (lo, hi):
+                    if abs(b - ch[:, i].min()) < 0.05 * span or abs(b - ch[:, i].max()) < 0.05 * span:
+                        ax.axvline(b, color="C3", ls="--", lw=1)
+                        ax.text(b, ax.get_ylim()[1] * 0.95, " prior bound", color="C3", fontsize=7,
+                                ha="left" if b == lo else "right", va="top")
             else:
                 ax.plot(ch[:, j], ch[:, i], ",", color="C0", alpha=0.4)
             if i == k - 1:
                 ax.set_xlabel(label.get(names[j], names[j]), fontsize=8)
-            if j == 0 and i > 0:
+            if j == 0 and i > 0 and i != j:
                 ax.set_ylabel(label.get(names[i], names[i]), fontsize=8)
             ax.tick_params(labelsize=7)
     fig.suptitle("posterior of the population means", fontsize=10)

@@ -53,12 +53,11 @@ SURROGATE_MODULES = ("pipeline.experiments.tt_surrogate", "pipeline.experiments.
 QUANTITIES = ("f_over_shear_rate", "theta_mean_deg")
 
 
-def local_lagrange_weights(x, lo, hi, n, order, derivative=False):
+def local_lagrange_weights(x, lo, hi, n, order):
     """Indices (m, order+1) and weights (m, order+1) of the local Lagrange interpolant of
-    degree ``order`` on n equally spaced nodes over [lo, hi] at the points x (m,); with
-    ``derivative`` also the weights' derivatives d/dx. The stencil is the order+1 nodes
-    nearest x, shifted to stay inside the grid; x is clipped to the box (the derivative is
-    that of the interpolant at the clipped point)."""
+    degree ``order`` on n equally spaced nodes over [lo, hi] at the points x (m,). The
+    stencil is the order+1 nodes nearest x, shifted to stay inside the grid; x is clipped
+    to the box."""
     x = np.clip(np.asarray(x, dtype=float), lo, hi)
     k = max(1, min(int(order), n - 1))
     h = (hi - lo) / (n - 1)
@@ -67,16 +66,11 @@ def local_lagrange_weights(x, lo, hi, n, order, derivative=False):
     idx = first[:, None] + np.arange(k + 1)[None, :]
     d = t[:, None] - idx                        # (m, k+1): t - t_m on the unit-step grid
     w = np.ones(idx.shape)
-    dw = np.zeros(idx.shape)
     for j in range(k + 1):
-        # l_j(t) = prod_{m != j} (t - t_m)/(j - m); its derivative by the product rule
+        # l_j(t) = prod_{m != j} (t - t_m)/(j - m)
         others = [m for m in range(k + 1) if m != j]
-        denom = np.prod([float(j - m) for m in others])
-        w[:, j] = np.prod([d[:, m] for m in others], axis=0) / denom
-        if derivative:
-            dw[:, j] = sum(np.prod([d[:, m] for m in others if m != skip], axis=0) if len(others) > 1
-                           else np.ones_like(t) for skip in others) / denom / h
-    return (idx, w, dw) if derivative else (idx, w)
+        w[:, j] = np.prod([d[:, m] for m in others], axis=0) / np.prod([float(j - m) for m in others])
+    return idx, w
 
 
 class TankTreadingSurrogate:
@@ -127,43 +121,6 @@ class TankTreadingSurrogate:
         t = self.tt.reshape(-1, n_cond)
         out["tt"] = np.clip(np.einsum("mk,mkc->mc", weight, t[flat]), 0.0, 1.0)
         return out
-
-    def value_and_gradient(self, X, quantity):
-        """(value (m, n_cond), ∂value/∂coordinate (m, dims, n_cond)) of ``quantity`` at X (m, dims),
-        the interpolant's exact derivative (per dimension the derivative of its local
-        Lagrange weights)."""
-        X = np.atleast_2d(np.asarray(X, dtype=float))
-        m = X.shape[0]
-        per = [local_lagrange_weights(X[:, d], self.lo[d], self.hi[d], self.points[d], self.order, True)
-               for d in range(self.dims)]
-        flat = np.zeros((m, 1), dtype=np.int64)
-        weight = np.ones((m, 1))
-        dweights = [np.ones((m, 1)) for _ in range(self.dims)]
-        stride = 1
-        for d in reversed(range(self.dims)):
-            idx, w, dw = per[d]
-            flat = (flat[:, :, None] + stride * idx[:, None, :]).reshape(m, -1)
-            weight = (weight[:, :, None] * w[:, None, :]).reshape(m, -1)
-            for e in range(self.dims):
-                dweights[e] = (dweights[e][:, :, None] * (dw if e == d else w)[:, None, :]).reshape(m, -1)
-            stride *= self.points[d]
-        v = self.values[quantity].reshape(-1, len(self.conditions))[flat]          # (m, K, n_cond)
-        value = np.einsum("mk,mkc->mc", weight, v)
-        grad = np.stack([np.einsum("mk,mkc->mc", dweights[e], v) for e in range(self.dims)], axis=1)
-        return value, grad
-
-    def gradient(self, X, quantity, step=None):
-        """∂value/∂coordinate (m, dims, n_conditions) by central differences of the
-        interpolant (step: 1e-3 of each box side)."""
-        X = np.atleast_2d(np.asarray(X, dtype=float))
-        h = (self.hi - self.lo) * 1e-3 if step is None else np.full(self.dims, float(step))
-        pts = []
-        for d in range(self.dims):
-            e = np.zeros(self.dims)
-            e[d] = h[d]
-            pts += [X + e, X - e]
-        v = self.evaluate(np.concatenate(pts), which=(quantity,))[quantity].reshape(2 * self.dims, X.shape[0], -1)
-        return np.stack([(v[2 * d] - v[2 * d + 1]) / (2 * h[d]) for d in range(self.dims)], axis=1)
 
     def check(self, model, samples=12, seed=0, accuracy=None, workers=None) -> dict:
         """The surrogate against direct runs at ``samples`` random points of the box:

@@ -1,5 +1,5 @@
 """The population posterior of issue 21 (pipeline.experiments.posterior, tt_surrogate,
-population_inference, cell_file): the interpolant's exactness and derivatives, the
+population_inference, cell_file): the interpolant's exactness, the
 likelihood against a dense Gaussian, the surrogate against direct runs, and the honesty of
 the intervals on synthetic populations made by the model (coverage of the truth)."""
 from __future__ import annotations
@@ -43,25 +43,10 @@ def test_local_lagrange_weights_are_exact_for_polynomials_of_their_order(order):
     nodes = np.linspace(lo, hi, n)
     c = rng.standard_normal(order + 1)
     f = lambda x: sum(ci * x ** i for i, ci in enumerate(c))
-    df = lambda x: sum(i * ci * x ** (i - 1) for i, ci in enumerate(c) if i)
     x = rng.uniform(lo, hi, 50)
-    idx, w, dw = local_lagrange_weights(x, lo, hi, n, order, derivative=True)
+    idx, w = local_lagrange_weights(x, lo, hi, n, order)
     np.testing.assert_allclose(w.sum(axis=1), 1.0, atol=1e-13)
     np.testing.assert_allclose((w * f(nodes)[idx]).sum(axis=1), f(x), atol=1e-11)
-    np.testing.assert_allclose((dw * f(nodes)[idx]).sum(axis=1), df(x), atol=1e-9)
-
-
-def test_interpolant_gradient_matches_finite_differences(surrogate):
-    rng = np.random.default_rng(2)
-    X = surrogate.lo + (surrogate.hi - surrogate.lo) * (0.1 + 0.8 * rng.random((6, 2)))
-    v, g = surrogate.value_and_gradient(X, "theta_mean_deg")
-    h = 1e-6
-    for d in range(2):
-        e = np.zeros(2)
-        e[d] = h
-        fd = (surrogate.evaluate(X + e)["theta_mean_deg"] - surrogate.evaluate(X - e)["theta_mean_deg"]) / (2 * h)
-        np.testing.assert_allclose(g[:, d, :], fd, rtol=1e-5, atol=1e-6)
-    np.testing.assert_allclose(v, surrogate.evaluate(X)["theta_mean_deg"], atol=1e-12)
 
 
 def test_surrogate_is_close_to_direct_runs_in_a_narrow_box(surrogate):
