@@ -106,7 +106,8 @@ def save_figure(fig, stem, scene: str, formats=("png", "pdf")) -> list[Path]:
     written = []
     meta = figure_metadata(scene)
     for fmt in formats:
-        target = stem.with_suffix("." + fmt)
+        # appended, not with_suffix: a stem such as population_eta0_23.9mPas keeps its ".9mPas"
+        target = stem.with_name(f"{stem.name}.{fmt}")
         # each writer's own keys: PNG text chunks, SVG Dublin Core, PDF info (an SVG refused
         # "Subject", so a scene asking for svg figures failed)
         md = {"png": {"Title": meta["Title"], "Software": meta["Creator"], "Description": meta["Subject"]},

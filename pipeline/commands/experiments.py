@@ -272,6 +272,7 @@ def population_handler(args) -> dict:
     from pipeline.experiments.population import (DEFAULT_SPREAD, QUANTILE_LEVELS, SPREAD_PARAMETERS,
                                                  parse_spread, population_tank_treading,
                                                  population_thresholds, sample_population)
+    from pipeline.experiments.coefficients import uses_family
     from pipeline.experiments.runners import make_runner
 
     if args.cell is not None:
@@ -279,15 +280,24 @@ def population_handler(args) -> dict:
             raise ValueError("--spread: --cell draws the cells from the inferred population; leave --spread out")
         return _from_cell_file(args, args.samples, "population")
     etas, potential, cs, label, source, base = _common(args)
-    spread = dict(DEFAULT_SPREAD) if args.spread is None else parse_spread(args.spread)
-    rates = [] if args.shear_rates is None else _number_list("--shear-rates", args.shear_rates, "1/s")
     if args.samples > MAX_SAMPLES:
         raise ValueError(f"--samples {args.samples}: at most {MAX_SAMPLES}")
+    if args.check_samples < 0:
+        raise ValueError(f"--check-samples {args.check_samples}: must be an integer >= 0")
+    if uses_family(args.coefficients):
+        # lazy: the family's populations need the family reader and the RBF surrogate only here
+        from pipeline.commands.population_family import family_population_handler
+        rates = [] if args.shear_rates is None else _number_list("--shear-rates", args.shear_rates, "1/s")
+        out = family_population_handler(args, etas, potential, label, source, base,
+                                        _stress_free(args.stress_free_volume, base.reduced_volume), rates,
+                                        _Bar("population searches"))
+        _fails_everywhere(out, [e["tau_tb_Pa"].get("missing", 0) >= out["samples"] for e in out["results"]], "τ_tb")
+        return out
+    spread = dict(DEFAULT_SPREAD) if args.spread is None else parse_spread(args.spread)
+    rates = [] if args.shear_rates is None else _number_list("--shear-rates", args.shear_rates, "1/s")
     if args.level > MAX_LEVEL:
         raise ValueError(f"--level {args.level}: at most {MAX_LEVEL} (a level-{args.level} grid has "
                          f"{2 ** min(args.level, 60) + 1} nodes on each axis; --max-nodes bounds the refinement)")
-    if args.check_samples < 0:
-        raise ValueError(f"--check-samples {args.check_samples}: must be an integer >= 0")
     pop = sample_population(base, spread, args.samples, args.distribution, args.seed)
     runner = make_runner(args.scheduler, args.workers)
     t0 = time.perf_counter()
@@ -345,6 +355,9 @@ def print_population(result: dict) -> None:
     levels = " ".join(f"{q:>9g}%" for q in result["quantile_levels_percent"])
     print(f"population of {result['samples']} cells ({result['distribution']}, seed {result['seed']}; "
           f"spread {', '.join(f'{k}={v:g}' for k, v in result['spread'].items() if v)})")
+    if "family" in result:
+        print(f"  coefficients of every cell from the family {result['family']}; {result['redrawn']['outside_family']} "
+              f"draws outside it drawn again; exact scaling: {'; '.join(result['exact_scalings'])}")
     for e in result["results"]:
         s = e["surrogate"]
         print(f"η0 = {e['outer_viscosity_mpas']:g} mPa·s   {'quantiles':<12s}{levels}")
@@ -355,6 +368,11 @@ def print_population(result: dict) -> None:
             g = row["shear_rate_per_s"]
             print(_quantile_line(f"f/γ̇ at {g:g}/s", row["f_over_shear_rate"]))
             print(_quantile_line(f"⟨θ⟩ (deg) at {g:g}/s", row["theta_mean_deg"]))
+        if "per_kind" in s:
+            # lazy: only a family's population has this record (see population_handler)
+            from pipeline.commands.population_family import print_family_surrogate
+            print_family_surrogate(s)
+            continue
         err = s["max_relative_error_checked"]
         print(f"  surrogate: {s['node_count']} nodes ({s['nodes']} on the axes), {s['method']}, largest relative "
               f"error at {s['checked_samples']} checked cells {format_value(err, '.2g')}; "
@@ -415,8 +433,11 @@ def register(sub) -> None:
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     _add_common(p, "population", 1e-5)
     p.add_argument("--spread", default=None,
-                   help="relative standard deviations, comma-separated NAME=REL of mu, eta_in, eta_mb_ratio, v_star, barrier "
-                        "(default mu=0.2,eta_in=0.3,eta_mb_ratio=0.2,v_star=0.05,barrier=0.3)")
+                   help="standard deviations, comma-separated NAME=SD. With a fixed or calibrated set: relative, of mu, "
+                        "eta_in, eta_mb_ratio, v_star, barrier (default mu=0.2,eta_in=0.3,eta_mb_ratio=0.2,v_star=0.05,"
+                        "barrier=0.3). With --coefficients family: of mu, kappa, v_star, eta_in, eta_mb (relative) and "
+                        "sfs (absolute, in the stress-free fraction; default mu=0.2,kappa=0.3,v_star=0.03,eta_in=0.3,"
+                        "eta_mb=0.3)")
     p.add_argument("--distribution", default="lognormal", choices=["lognormal", "normal"],
                    help="lognormal (default; median = the given cell) or normal (truncated at 0)")
     p.add_argument("--samples", type=positive_int, default=1000, help="cells (default 1000)")

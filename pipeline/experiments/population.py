@@ -42,6 +42,8 @@ import numpy as np
 
 from pipeline import units as U
 from pipeline.experiments.cell import CellParameters
+from pipeline.experiments.classified_surrogate import SURROGATE_RTOL, classified_transition, transition_branch
+from pipeline.experiments.predictions import search_status
 from pipeline.experiments.runners import LocalRunner
 from pipeline.experiments.surrogate import SparseChebyshev
 from reduced_model.presets import sweep_accuracy_preset
@@ -70,8 +72,10 @@ def parse_spread(text) -> dict:
     for item in [s.strip() for s in str(text).split(",") if s.strip()]:
         name, sep, value = (p.strip() for p in item.partition("="))
         if name in ("kappa", "κ"):
-            raise ValueError("--spread kappa: κ changes F1 and F2 only through a new calibration "
-                             "(docs/experiments.md §1); give its effect on the barrier as barrier=REL")
+            raise ValueError("--spread kappa: κ changes F1 and F2 only through a new calibration: give "
+                             "--coefficients family (each cell's coefficients from the calibration family)")
+        if name == "sfs":
+            raise ValueError("--spread sfs: the stress-free shape changes the calibration: give --coefficients family")
         if name not in SPREAD_PARAMETERS:
             raise ValueError(f"--spread {name!r}: unknown parameter; accepted: {accepted} (NAME=REL, "
                              f"relative standard deviations)")
@@ -179,6 +183,9 @@ def distribution_summary(values, bins: int = 30, log: bool = False) -> dict:
 #: hardly interact. Any w gives a valid coordinate; this one made the measured error 10×
 #: smaller than w = 0 (one-parameter profiles and 12 checked cells at η0 = 50 mPa·s,
 #: docs/experiments.md §5).
+#: a transition whose sparse grid leaves more than this many cells per node untrusted is
+#: classified and interpolated by branch instead (searching them would cost more than nodes)
+CLASSIFY_ABOVE = 2
 LOG_COORDINATE = {"eta_in": False, "eta_mb_ratio": False, "barrier": True}
 EFFECTIVE_VISCOSITY_WEIGHT = 0.73
 
@@ -220,22 +227,32 @@ class _Searches:
     def __init__(self, runner, coefficients, eta0, potential, tol, settings):
         self.runner, self.coefficients, self.eta0 = runner, coefficients, eta0
         self.potential, self.tol, self.settings = potential, tol, settings
-        self.cache = {}
+        self.cache, self.branch, self.failed = {}, {}, {}
         self.count = 0
 
-    def run(self, cells_kinds, progress=None) -> list:
-        """γ̇* (nan where the search found no transition) of each (cell, kind)."""
+    def run(self, cells_kinds, progress=None, hints=None) -> list:
+        """γ̇* (nan where the search found no transition) of each (cell, kind); ``hints``:
+        expected γ̇* of each (or None), to bracket the search with."""
         keys = [_search_key(c, self.eta0, k) for c, k in cells_kinds]
+        hints = [None] * len(keys) if hints is None else list(hints)
         todo = {}
-        for key, (c, k) in zip(keys, cells_kinds):
+        for key, (c, k), h in zip(keys, cells_kinds, hints):
             if key not in self.cache and key not in todo:
-                todo[key] = (c.model(self.coefficients, self.eta0, potential=self.potential), k)
+                todo[key] = (c.model(self.coefficients, self.eta0, potential=self.potential), k, h)
         if todo:
             found = self.runner.searches(list(todo.values()), self.tol, self.settings, progress)
             for key, t in zip(todo, found):
-                self.cache[key] = math.nan if isinstance(t, str) else float(t.shear_rate)
+                status = search_status(t)
+                self.cache[key] = float(t.shear_rate) if status == "found" else math.nan
+                self.branch[key] = transition_branch(t) if status == "found" else -1
+                self.failed[key] = status == "failed"
             self.count += len(todo)
         return [self.cache[key] for key in keys]
+
+    def labels(self, cells_kinds) -> tuple[np.ndarray, np.ndarray]:
+        """(branch (−1: none), failed?) of searched (cell, kind)s."""
+        keys = [_search_key(c, self.eta0, k) for c, k in cells_kinds]
+        return np.array([self.branch[k] for k in keys]), np.array([self.failed[k] for k in keys])
 
 
 def _node_values(searches, grid, base, eta0, dims, extra=(), progress=None):
@@ -306,7 +323,10 @@ def _surrogate(searches, pop, eta0, level, max_nodes, check_samples, refine_fact
         untrusted = 0
         for kind in KINDS:
             fit.calibrate(kind, x_checks, scale_checks, direct[kind], searches.tol)
-            untrusted += int(np.count_nonzero(~fit.predict(kind, x, scale)[1]))
+            count = int(np.count_nonzero(~fit.predict(kind, x, scale)[1]))
+            # a transition the polynomial misses at most cells is classified instead
+            # (population_thresholds): refining for it would not help
+            untrusted += count if count <= CLASSIFY_ABOVE * grid.size else 0
         finer = grid.refined_all() if grid.dims else grid
         # refine while the cells to search directly cost more searches than the new nodes
         if not grid.dims or untrusted <= 2 * (finer.size - grid.size):
@@ -344,9 +364,10 @@ def _record(fit, dims, checks, exact, picks, refinements, tol, missed=None) -> d
         node_missing = sum(1 for v in fit.logs[kind].values() if not math.isfinite(v))
         check_missing = int(np.count_nonzero(~np.isfinite(d)))
         if node_missing or check_missing:
-            method[kind] = "direct"
+            method[kind] = "classified"
             notes[kind] = (f"{node_missing} of {grid.size} nodes and {check_missing} of {len(d)} checked "
-                           f"cells have no {kind} transition: searched directly for every cell")
+                           f"cells have no {kind} transition: classified, then interpolated "
+                           f"(pipeline.experiments.classified_surrogate)")
             continue
         if kind in (missed or {}):
             method[kind] = "direct"
@@ -380,6 +401,25 @@ def _record(fit, dims, checks, exact, picks, refinements, tol, missed=None) -> d
             "tolerance": tol, "refinements": refinements}
 
 
+def _classified(searches, grid, pop, eta0, dims, x, kind, checks, max_nodes, progress):
+    """γ̇* at V0 of every cell for a transition that some nodes lack: the sparse grid's nodes
+    (searched already) seed :func:`~pipeline.experiments.classified_surrogate.classified_transition`
+    in the unit cube of the grid's box; (values, its record)."""
+    lo, hi = np.asarray(grid.lo, dtype=float), np.asarray(grid.hi, dtype=float)
+    span = np.where(hi > lo, hi - lo, 1.0)
+    z_cells = (x - lo) / span
+    node_z = [(np.asarray(grid.point(k), dtype=float) - lo) / span for k in grid.keys()]
+
+    def search(Z, hints=None):
+        tasks = [(_node_cell(pop.base, eta0, dims, lo + np.asarray(r) * span), kind) for r in Z]
+        g = np.array(searches.run(tasks, progress, hints), dtype=float)
+        label, failed = searches.labels(tasks)
+        return g, label, failed
+
+    return classified_transition(z_cells, search, node_z, checks, SURROGATE_RTOL, max_nodes=max(max_nodes, 2 * len(node_z)),
+                                 seed=int(pop.seed))
+
+
 def population_thresholds(coefficients, outer_viscosity_mpas: float, pop: Population, potential: str = "F0",
                           tol: float = 1e-5, settings: MapSettings = MapSettings(), runner=None, level: int = 2,
                           max_nodes: int = 80, check_samples: int = 4, refine_factor: float = 10.0,
@@ -403,14 +443,29 @@ def population_thresholds(coefficients, outer_viscosity_mpas: float, pop: Popula
         k = kind.lower()
         if record["method"][kind] == "direct":
             g, trusted = np.full(len(pop), np.nan), np.zeros(len(pop), dtype=bool)
-        else:
+        elif record["method"][kind] != "classified":
             g, trusted = fit.predict(kind, x, scale)
             g, trusted = np.array(g, dtype=float), np.array(trusted, dtype=bool)
             trusted[record["checked_cells"]] = False     # searched already: the direct value (no new search)
+            untrusted = int(np.count_nonzero(~trusted))
+            if untrusted > CLASSIFY_ABOVE * fit.grid.size:
+                # a polynomial cannot follow this transition over the box (it ends at a pole,
+                # or jumps): classify its branches instead of searching every cell
+                record["method"][kind] = "classified"
+                record["notes"][kind] = (f"{untrusted} cells untrusted by the sparse grid (its error estimate "
+                                         f"above the trust limit): classified, then interpolated "
+                                         f"(pipeline.experiments.classified_surrogate)")
+        if record["method"][kind] == "classified":
+            g, rec = _classified(searches, fit.grid, pop, eta0, dims, x, kind, record["checked_cells"], max_nodes,
+                                 progress)
+            record.setdefault("classified", {})[kind] = rec
+            g = g * scale
+            trusted = np.ones(len(pop), dtype=bool)
+            record["direct_cells"][kind] = rec["direct_cells"]
         todo = np.flatnonzero(~trusted)
         if todo.size:
             g[todo] = searches.run([(pop.cell(int(i)), kind) for i in todo], progress)
-        record["direct_cells"][kind] = int(todo.size)
+        record["direct_cells"].setdefault(kind, int(todo.size))
         tau = g * stress
         out["per_sample"].update({f"reduced_shear_rate_{k}": g, f"tau_{k}_Pa": tau})
         out[f"tau_{k}_Pa"] = distribution_summary(tau, log=True)

@@ -36,18 +36,48 @@ def _finite(v):
     return float(v) if v is not None and math.isfinite(v) else None
 
 
-def search_one(model, kind: str, tol: float = 1e-5, settings: MapSettings = MapSettings()):
+#: the half-width (relative) of the bracket a hint opens around its γ̇*: a surrogate's
+#: prediction is good to ~1 %, and a ±2 % bracket saves 35–55 % of a search's evaluations
+#: (measured at the default cell: TB 338 → 196, TT 540 → 245)
+HINT_WIDTH = 0.02
+
+
+def search_one(model, kind: str, tol: float = 1e-5, settings: MapSettings = MapSettings(), hint=None):
     """The transition ``kind`` ('TB' or 'TT') of ``model``: the Transition, or the reason
-    (a str) when the search finds none. Module-level, so that a Dask task can name it."""
+    (a str) when the search finds none, or — when an integration inside the search fails
+    (the cell's state leaves where its coefficients hold) — the reason beginning "search
+    failed:", so that a population's other cells go on. ``hint``: a γ̇* expected near the
+    transition (a surrogate's): the search brackets it ±HINT_WIDTH first and, when that
+    bracket does not hold the boundary, searches from scratch. Module-level, so that a Dask
+    task can name it."""
     try:
+        if hint is not None and math.isfinite(hint) and hint > 0:
+            try:
+                return transition(model, kind, tol, (hint * (1 - HINT_WIDTH), hint * (1 + HINT_WIDTH)), settings)
+            except ValueError:
+                pass            # the boundary is not inside the hint's bracket
         return transition(model, kind, tol, None, settings)
     except TransitionNotFound as exc:
         return str(exc)
+    except RuntimeError as exc:
+        # the message names the model in full: keep the cause, not the repr
+        text = str(exc).split(" (model DeformableModel(")[0].splitlines()[0] if str(exc) else type(exc).__name__
+        return f"search failed: {text}"
+
+
+def search_status(result) -> str:
+    """What a :func:`search_one` result says: 'found' (a Transition), 'none' (the search
+    range holds no such transition) or 'failed' (an integration failed inside the search:
+    nothing is known)."""
+    if not isinstance(result, str):
+        return "found"
+    return "failed" if result.startswith("search failed") else "none"
 
 
 def search_transitions(tasks, tol: float = 1e-5, settings: MapSettings = MapSettings(),
                        workers: int | None = None, progress=None, finished=None) -> list:
-    """The transition search of every (model, kind) of ``tasks`` (kind 'TB' or 'TT'), in a
+    """The transition search of every (model, kind) or (model, kind, hint) of ``tasks`` (kind
+    'TB' or 'TT'; hint: see :func:`search_one`), in a
     pool of ``workers`` threads (:func:`pipeline.concurrency.run_jobs`). The section-map kernels release
     the GIL (nogil), so the searches run in parallel; each is the same computation as
     alone, so the numbers do not depend on the number of threads. Returns, in the order of
@@ -55,8 +85,8 @@ def search_transitions(tasks, tol: float = 1e-5, settings: MapSettings = MapSett
     such transition, the reason (a str). ``progress(done, total)`` after each search, and
     ``finished(i)`` with the index of the task that finished."""
     tasks = list(tasks)
-    return run_jobs([lambda m=model, k=kind: search_one(m, k, tol, settings) for model, kind in tasks],
-                    workers, progress, finished)
+    return run_jobs([lambda m=t[0], k=t[1], h=(t[2] if len(t) > 2 else None): search_one(m, k, tol, settings, h)
+                     for t in tasks], workers, progress, finished)
 
 
 def threshold_stresses(coefficients: CoefficientSet, outer_viscosities_mpas, cell: CellParameters = CellParameters(),
@@ -138,4 +168,4 @@ def tank_treading_of_models(models: list, rates: np.ndarray, accuracy: Accuracy 
                       "theta_mean_deg": "deg", "theta_amplitude_deg": "deg (peak to peak)"}}
 
 
-__all__ = ["threshold_stresses", "search_transitions", "search_one", "tank_treading", "tank_treading_of_models", "THRESHOLD_KEYS"]
+__all__ = ["threshold_stresses", "search_transitions", "search_one", "search_status", "HINT_WIDTH", "tank_treading", "tank_treading_of_models", "THRESHOLD_KEYS"]

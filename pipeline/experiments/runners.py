@@ -68,8 +68,8 @@ class DaskRunner:
 
     def searches(self, tasks, tol, settings, progress=None) -> list:
         client = self.executor.client()
-        futures = {client.submit(search_one, m, k, tol, settings, pure=False): i
-                   for i, (m, k) in enumerate(tasks)}
+        futures = {client.submit(search_one, t[0], t[1], tol, settings, t[2] if len(t) > 2 else None, pure=False): i
+                   for i, t in enumerate(tasks)}
         return self._gather(futures, len(futures), progress)
 
     def tank_treading(self, models, rates, accuracy) -> dict:

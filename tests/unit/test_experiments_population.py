@@ -144,7 +144,9 @@ def test_a_normal_distribution_is_truncated_at_zero_and_refused_when_too_wide():
 
 
 @pytest.mark.parametrize("argv,fragment", [
-    (["--spread", "kappa=0.2"], "give its effect on the barrier as barrier=REL"),
+    (["--spread", "kappa=0.2"], "give --coefficients family"),
+    (["--spread", "sfs=0.2"], "give --coefficients family"),
+    (["--coefficients", "family", "--spread", "barrier=0.2"], "with a family give kappa and sfs"),
     (["--spread", "mu=0.2,foo=1"], "unknown parameter; accepted: mu, eta_in, eta_mb_ratio, v_star, barrier"),
     (["--spread", "mu=-0.1"], "must be a finite number >= 0"),
     (["--spread", "mu=0.1,mu=0.2"], "given twice"),
