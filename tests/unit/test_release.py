@@ -20,3 +20,10 @@ def test_python_dash_m_rbcshear_runs_the_command_line():
     out = subprocess.run([sys.executable, "-m", "rbcshear", "--help"], capture_output=True, text=True,
                          cwd=ROOT, timeout=120)
     assert out.returncode == 0 and out.stdout.startswith("usage: rbcshear")
+
+
+def test_the_wheel_metadata_names_authors_keywords_and_classifiers():
+    meta = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert meta["authors"] and meta["keywords"] and meta["classifiers"]
+    assert "Intended Audience :: Science/Research" in meta["classifiers"]
+    assert f"Programming Language :: Python :: {meta['requires-python'].lstrip('>=')}" in meta["classifiers"]
