@@ -12,6 +12,7 @@ file, without ``importlib.metadata`` at start-up (issue 14).
 An editable install keeps the version of the commit it was installed at; reinstall
 (``pip install -e .``) to refresh it. ``rbcshear --version`` prints it."""
 try:
+    # not lazy but optional: the file exists only once the package was built or installed
     from pipeline._build_version import version as __version__
 except ImportError:        # a source tree never built or installed: the version is unknown
     __version__ = "0+unknown"

@@ -76,6 +76,7 @@ REDUCED_MODEL_LAYERS = (
 PIPELINE_LAYERS = (
     ("pipeline", "pipeline._version", "pipeline.exports", "pipeline.units", "pipeline.budget", "pipeline.cache",
      "pipeline.outputs", "pipeline.quantities", "pipeline.results", "pipeline.concurrency", "pipeline.progress",
+     "pipeline.compile_note",
      "pipeline.resources", "pipeline.state_series", "pipeline.choices", "pipeline.flow_study"),
     ("pipeline.sweeps", "pipeline.calibration"),
     ("pipeline.experiments",),
@@ -98,7 +99,11 @@ def module_name(path: Path) -> str:
     return ".".join(parts)
 
 
-MODULES = {module_name(p): p for pkg in PACKAGES for p in sorted((ROOT / pkg).rglob("*.py"))}
+#: files a build writes into the source tree (not in git, not ours to lay out): the version
+#: setuptools-scm writes at build and install time
+GENERATED = ("pipeline/_build_version.py",)
+MODULES = {module_name(p): p for pkg in PACKAGES for p in sorted((ROOT / pkg).rglob("*.py"))
+           if p.relative_to(ROOT).as_posix() not in GENERATED}
 
 
 def lazy_exports(package: str) -> dict:
@@ -135,6 +140,8 @@ def imports_of(name: str):
             continue
         lazy = id(node) not in top and not _inside_type_checking(tree, node)
         for t in targets:
+            if any(t == module_name(ROOT / g) for g in GENERATED):
+                continue            # a generated file (not laid out), read at import when it exists
             while t and t not in MODULES:  # 'pkg.mod.attr' -> 'pkg.mod'
                 t = t.rpartition(".")[0]
             if t and t.split(".")[0] in PACKAGES and t != name:
