@@ -145,6 +145,10 @@ class OneLineArgumentParser(argparse.ArgumentParser):
                 return          # the subcommand's parser checks its own flags
 
 
+#: commands that compile no kernels: no compilation note is set up for them (numba unimported)
+LIGHT_COMMANDS = ("factors", "scenes", "cache")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``rbcshear`` argument parser with every subcommand registered (the command modules
     are imported, their heavy modules are not)."""
@@ -153,7 +157,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Red blood cells in shear flow: reduced model, membrane mesh, calibration.")
     parser.add_argument("--version", action="version", version=f"rbcshear {__version__}")
     parser.add_argument("--quiet", action="store_true",
-                        help="no progress bars (they are shown only on a terminal or in a notebook)")
+                        help="no progress bars (shown only on a terminal or in a notebook) and no progress "
+                             "lines on stderr (scene k of n, stage k of n, compiling kernels)")
     parser.add_argument(DEBUG_FLAG, action="store_true",
                         help="show an error's full traceback instead of its one-line message "
                              "(accepted anywhere on the command line, before or after the subcommand)")
@@ -210,6 +215,10 @@ def _main(argv) -> int:
     args.debug = debug
     if args.quiet:
         os.environ[QUIET_ENV] = "1"
+    if args.command not in LIGHT_COMMANDS and not getattr(args, "dry_run", False):
+        from pipeline.compile_note import watch_compilation  # lazy: it imports numba (≈ 0.4 s), which only computing commands need
+
+        watch_compilation(args.command)     # one line before a cold compilation of the kernels
     try:
         result = args.handler(args)
     except BrokenPipeError:

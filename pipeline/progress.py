@@ -25,11 +25,25 @@ def in_notebook() -> bool:
     return shell is not None and type(shell).__name__ == "ZMQInteractiveShell"
 
 
+def quiet() -> bool:
+    """Whether the run is quiet (``rbcshear --quiet`` or RBCSHEAR_QUIET=1): no progress bars
+    and no progress lines (:func:`progress_line`)."""
+    return os.environ.get(QUIET_ENV, "") not in ("", "0")
+
+
+def progress_line(text: str) -> None:
+    """One progress line on stderr ("scene 2 of 9: main", "stage 3 of 5: sweep"), unless the
+    run is quiet; shown in logs too (stderr need not be a terminal), never on stdout."""
+    if not quiet():
+        sys.stderr.write(text + "\n")
+        sys.stderr.flush()
+
+
 def progress_enabled() -> bool:
     """Whether progress bars are shown: stderr is a terminal or the code runs in a notebook,
     and the run is not quiet."""
     shown = sys.stderr.isatty() or in_notebook()
-    return shown and os.environ.get(QUIET_ENV, "") in ("", "0")
+    return shown and not quiet()
 
 
 class _HiddenBar:
@@ -38,7 +52,7 @@ class _HiddenBar:
 
     disable = True
 
-    def __init__(self, total: int, desc: str):
+    def __init__(self, total: int | None, desc: str):
         self.total, self.desc, self.n = total, desc, 0
 
     def update(self, n: int = 1) -> None:
@@ -63,9 +77,10 @@ class _HiddenBar:
         return False
 
 
-def progress_bar(total: int, desc: str, enabled: bool = True):
+def progress_bar(total: int | None, desc: str, enabled: bool = True):
     """tqdm on stderr, shown only when :func:`progress_enabled` (and ``enabled``); else a
-    bar that only counts."""
+    bar that only counts. total None: a count without an end (the work is not known
+    ahead)."""
     if not (enabled and progress_enabled()):
         return _HiddenBar(total, desc)
     from tqdm.auto import tqdm  # lazy: only a shown bar needs it
@@ -73,4 +88,4 @@ def progress_bar(total: int, desc: str, enabled: bool = True):
     return tqdm(total=total, desc=desc, file=sys.stderr, leave=False)
 
 
-__all__ = ["progress_bar", "progress_enabled", "in_notebook", "QUIET_ENV"]
+__all__ = ["progress_bar", "progress_enabled", "progress_line", "quiet", "in_notebook", "QUIET_ENV"]
