@@ -20,10 +20,11 @@ import math
 import time
 
 from pipeline.concurrency import run_jobs
+from pipeline.progress import progress_bar, progress_line
 from reduced_model.coefficients import FIXED_FITS, FUNCTION_NAMES, CoefficientSet, Polynomial
 
 __all__ = ["DEFAULT_SHEAR_RATES", "finite_or_none", "coefficient_table", "compare", "transitions_concurrently", "ratios",
-           "F2_construction_sets", "F2_construction_transitions"]
+           "F2_construction_sets", "F2_construction_transitions", "F2_transitions_stage"]
 
 #: shear rates (γ̇*) at which the TT frequency and swinging are compared by default
 DEFAULT_SHEAR_RATES = (0.05, 0.1, 0.3, 1.0)
@@ -226,3 +227,20 @@ def F2_construction_transitions(calibration, eta_in: float = 0.5, potential: str
             a, b = rec[key], fixed[key]
             out[name][short] = a / b if a is not None and b else None
     return out
+
+
+def F2_transitions_stage(calibration, timings: dict) -> dict:
+    """:func:`F2_construction_transitions` (η_in* = 0.5, F0) as the last stage of ``rbcshear
+    calibrate`` (the reduced model's searches, 8–15 s after the mesh stages, measured): a
+    progress line, a bar of its searches, and its time in ``timings['F2_transitions']``."""
+    t0 = time.perf_counter()
+    searches = 2 * (len(F2_construction_sets(calibration)) + 1)
+    progress_line(f"calibrate: F2_transitions — {searches} transition searches (γ̇*_tb, γ̇*_tt of every "
+                  f"F2 construction and the fixed fits)")
+    bar = progress_bar(searches, "F2_transitions")
+    try:
+        results = F2_construction_transitions(calibration, 0.5, "F0", progress=lambda message: bar.update(1))
+    finally:
+        bar.close()
+    timings["F2_transitions"] = time.perf_counter() - t0
+    return dict(eta_in=0.5, potential="F0", results=results)

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from pathlib import Path
 
 from pipeline.choices import F2_CONSTRUCTIONS, MESH_PRESETS, MINIMIZERS, PHI90_BRANCHES
@@ -224,9 +225,8 @@ def run_calibrate(args) -> dict:
         check_output_dir(args.export_shapes, "--export-shapes")
     names = {"n_vertices": "--vertices", "shear_modulus": "--shear-modulus",
              "bending_rigidity": "--bending-rigidity", "area": "--area", "volume": "--volume"}
-    extra = {}
-    if args.f2_window:
-        extra["F2_window"] = tuple(args.f2_window)
+    extra = {"F2_window": tuple(args.f2_window)} if args.f2_window else {}
+    t_start = time.perf_counter()
     try:
         cal = calibrate(args.vertices, args.shear_modulus, args.bending_rigidity, args.area, args.volume,
                         progress=progress_enabled(), preset=args.preset, seed=args.seed, local_area=not args.no_local_area,
@@ -250,18 +250,21 @@ def run_calibrate(args) -> dict:
         if msg.startswith("F2_window="):
             msg = "--f2-window " + msg[len("F2_window="):]
         raise ValueError(msg) from None
+    timings = {k: v for k, v in (cal.parameters.get("summary", {}).get("timings_s") or {}).items() if k != "total"}
+    t0 = time.perf_counter()
     write_potentials(out, cal)
     report = calibration_report(cal, out)
     if args.export_shapes is not None:
         from pipeline.calibration.shapes import export_shapes
 
         report["shapes"] = export_shapes(cal, args.export_shapes)
+    timings["write"] = time.perf_counter() - t0
     if not args.no_transitions:
-        from pipeline.calibration.comparison import F2_construction_transitions
-
-        report["F2_construction_transitions"] = dict(
-            eta_in=0.5, potential="F0", results=F2_construction_transitions(cal, 0.5, "F0"))
+        from pipeline.calibration.comparison import F2_transitions_stage
+        report["F2_construction_transitions"] = F2_transitions_stage(cal, timings)
+    report["timings_s"] = {**timings, "total": time.perf_counter() - t_start}   # the command's total
     return report
+
 
 
 def _fmt(v, spec=".4g"):
