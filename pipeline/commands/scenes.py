@@ -20,6 +20,7 @@ import sys
 import time
 
 from pipeline.commands.printing import print_json, print_table
+from pipeline.progress import progress_line
 
 
 # Lazy imports: the heavy modules (reduced_model's kernels, mesh_sim, matplotlib) are
@@ -29,8 +30,27 @@ from pipeline.commands.printing import print_json, print_table
 
 
 def _log(text: str) -> None:
-    sys.stderr.write(text + "\n")
-    sys.stderr.flush()
+    """A progress line on stderr (none with --quiet)."""
+    progress_line(text)
+
+
+def all_scenes(include_calibration: bool = False, resolution=None) -> list:
+    """The bundled scenes ``run --all`` runs, in order: [(path, scene)] (the slow mesh-work
+    scenes only with include_calibration)."""
+    from pipeline.scenes.scene import bundled_scenes, load_scene
+    from pipeline.scenes.vocabulary import SLOW_COMPUTES
+
+    out = []
+    for path in bundled_scenes():
+        scene = load_scene(path, resolution=resolution)
+        if scene.compute not in SLOW_COMPUTES or include_calibration:
+            out.append((path, scene))
+    return out
+
+
+def scene_counter(k: int, n: int, name: str) -> str:
+    """The line ``run --all`` prints before each scene."""
+    return f"scene {k} of {n}: {name}"
 
 
 def _display_path(path) -> str:
@@ -108,9 +128,6 @@ def print_run(result: dict) -> None:
 
 
 def run_handler(args) -> dict | None:
-    from pipeline.scenes.scene import bundled_scenes, load_scene
-    from pipeline.scenes.vocabulary import SLOW_COMPUTES
-
     force = tuple(args.force or ())
     if args.all:
         if args.scene is not None:
@@ -119,10 +136,9 @@ def run_handler(args) -> dict | None:
             raise ValueError("--force applies to one scene, not --all")
         t0 = time.perf_counter()
         items = []
-        for path in bundled_scenes():
-            scene = load_scene(path, resolution=args.resolution)
-            if scene.compute in SLOW_COMPUTES and not args.include_calibration:
-                continue
+        selected = all_scenes(args.include_calibration, args.resolution)
+        for k, (path, scene) in enumerate(selected, 1):
+            _log(scene_counter(k, len(selected), scene.name))
             t1 = time.perf_counter()
             try:
                 res = run_scene(path, dry_run=args.dry_run, resolution=args.resolution,
@@ -133,7 +149,7 @@ def run_handler(args) -> dict | None:
             except (ValueError, OSError) as exc:
                 items.append({"scene": scene.name, "ok": False, "seconds": round(time.perf_counter() - t1, 2),
                               "error": str(exc).splitlines()[0]})
-                _log(f"scene {scene.name}: error: {items[-1]['error']}")
+                sys.stderr.write(f"scene {scene.name}: error: {items[-1]['error']}\n")
         result = {"scenes": items, "seconds": round(time.perf_counter() - t0, 2)}
         failed = [i["scene"] for i in items if not i["ok"]]
         if args.json:
@@ -261,6 +277,6 @@ def register(sub) -> None:
     q.set_defaults(handler=cache_clean_handler, printer=print_cache_clean)
 
 
-__all__ = ["run_scene", "print_run", "run_handler", "scenes_handler", "print_scenes",
+__all__ = ["all_scenes", "scene_counter", "run_scene", "print_run", "run_handler", "scenes_handler", "print_scenes",
            "cache_list_handler", "print_cache_list", "cache_clean_handler",
            "print_cache_clean", "register", "STAGE_NAMES"]

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 from pipeline.cache import describe_holder, sha256_file
+from pipeline.compile_note import watch_compilation
 from pipeline.calibration.potentials_file import read_potentials
 from pipeline.outputs import atomic_path, check_output_dir
 from pipeline.scenes.report import key_numbers
@@ -72,6 +73,8 @@ def execute(plan, cache, progress=True, log=None, scheduler=None) -> dict:
     outputs: [paths], seconds}. scheduler: a Dask scheduler address for the sweeps
     (overrides the scene's sweep.scheduler)."""
     preflight(plan)
+    if progress:
+        watch_compilation("run")        # one line before a cold compilation of the kernels
     ctx = Context(plan, cache, progress=progress, log=log, scheduler=scheduler)
     # a shared lock on every key the plan reads or writes: `cache clean` leaves those
     # entries (and sweep files) alone while this run lasts
@@ -86,7 +89,7 @@ def execute(plan, cache, progress=True, log=None, scheduler=None) -> dict:
         ctx.close()
 
 
-def _compute_locked(plan, cache, ctx, s):
+def _compute_locked(plan, cache, ctx, s, counter=""):
     """Compute and store one stage while holding its key's inter-process lock, so two runs
     never compute (or write the sweep file of) the same key at once: the second waits,
     says which run it waits for, and then reuses what the first stored."""
@@ -106,7 +109,7 @@ def _compute_locked(plan, cache, ctx, s):
                 return entry, f"reused (computed meanwhile by another run{by}; entry {s.key[:12]})"
         if s.cached:  # it was valid at planning time, not any more
             s.cache_note = "cached entry failed validation: recomputed"
-        ctx.log(f"  {s.name}: computing — {s.why}")
+        ctx.log(f"  {counter}{s.name}: computing — {s.why}")
         tree, files, cleanup = RUNNERS[s.kind](ctx, s)
         meta = {"stage": s.name, "kind": s.kind, "scene": plan.scene.name,
                 "scene_path": str(plan.scene.path), "params": s.params,
@@ -122,7 +125,7 @@ def _execute(plan, cache, ctx) -> dict:
     t_start = time.perf_counter()
     records = []
     outputs = []
-    for s in plan.stages:
+    for k, s in enumerate(plan.stages, 1):
         t0 = time.perf_counter()
         entry = cache.lookup(s.key) if s.cached else None
         if entry is not None:
@@ -133,7 +136,7 @@ def _execute(plan, cache, ctx) -> dict:
         if entry is not None:
             status = f"reused (cache entry {s.key[:12]}, computed {entry.created})"
         else:
-            entry, status = _compute_locked(plan, cache, ctx, s)
+            entry, status = _compute_locked(plan, cache, ctx, s, f"stage {k} of {len(plan.stages)}: ")
         ctx.entries[s.name] = entry
         if s.kind == "outputs":
             outputs = materialize(entry, plan.scene.output_folder)

@@ -12,6 +12,7 @@ from pipeline.progress import progress_bar
 from pipeline.results import coefficient_set_tree, to_tree
 from pipeline.scenes.context import Context
 from pipeline.scenes.models import make_accuracy, make_map_settings
+from pipeline.scenes.search_store import ResumableRunner, SearchStore
 
 
 def stage_cell(stage) -> CellParameters:
@@ -76,18 +77,44 @@ def run_population(ctx: Context, stage):
     cs = ctx.coefficient_set(stage)
     pot = p["model"]["potential"]
     pop = sample_population(stage_cell(stage), t["spread"], t["samples"], t["distribution"], t["seed"])
-    runner = make_runner(ctx.scheduler, ctx.workers)
+    # the searches are kept as they finish: an interrupted stage resumes where it stopped
+    store = SearchStore(ctx.cache, stage.key)
+    bar = progress_bar(None, f"{stage.name} searches", ctx.progress)   # a count: the surrogate adds searches
+
+    def searched(reused):
+        bar.update(1)
+        if on_search is not None:
+            on_search(reused)
+
+    runner = ResumableRunner(make_runner(ctx.scheduler, ctx.workers), store, searched)
+    if store.loaded:
+        ctx.log(f"  {stage.name}: resuming: {store.loaded} searches kept from an interrupted run")
     per_eta = {}
-    for eta0 in t["outer_viscosities"]:
-        res = population_thresholds(cs, eta0, pop, pot, t["tol"], make_map_settings(p["map"]), runner=runner)
-        res.pop("per_sample", None)
-        res["tank_treading"] = population_tank_treading(cs, eta0, pop, t["shear_rates"], pot, runner=runner)
-        per_eta[f"{eta0:g}"] = res
+    etas = t["outer_viscosities"]
+    try:
+        for j, eta0 in enumerate(etas, 1):
+            ctx.log(f"  {stage.name}: η0 = {eta0:g} mPa·s ({j} of {len(etas)}): thresholds of {len(pop)} cells "
+                    f"(surrogate searches)")
+            res = population_thresholds(cs, eta0, pop, pot, t["tol"], make_map_settings(p["map"]), runner=runner)
+            res.pop("per_sample", None)
+            if t["shear_rates"]:
+                ctx.log(f"  {stage.name}: η0 = {eta0:g} mPa·s ({j} of {len(etas)}): tank-treading at "
+                        f"{len(t['shear_rates'])} shear rates")
+            res["tank_treading"] = population_tank_treading(cs, eta0, pop, t["shear_rates"], pot, runner=runner)
+            per_eta[f"{eta0:g}"] = res
+    finally:
+        bar.close()
+    ctx.log(f"  {stage.name}: {runner.computed} searches computed, {runner.reused} reused")
     tree = {"set": p["set"], "coefficient_set": coefficient_set_tree(cs), "samples": len(pop),
             "spread": t["spread"], "distribution": t["distribution"], "seed": t["seed"],
             "parameter_quantiles": pop.quantiles(), "redrawn": pop.redrawn,
             "by_outer_viscosity": to_tree(per_eta)}
-    return tree, {}, None
+    return tree, {}, store.remove       # the entry holds the results: the kept searches go
+
+
+#: called after every search of a population stage with whether it was reused (tests
+#: interrupt a stage from it); None in normal use
+on_search = None
 
 
 EXPERIMENT_RUNNERS = {"thresholds": run_thresholds, "tank_treading": run_tank_treading,
