@@ -26,14 +26,18 @@ from pipeline.progress import quiet
 #: 2026-12-22, with a fresh ``NUMBA_CACHE_DIR=$(mktemp -d)`` and stage cache, as the CPU
 #: time of the cold command minus that of the same command with numba's cache warm (the
 #: compilation is single-threaded: on a free core it takes its CPU time; under load the
-#: wall time was 1.3-2.5x more):
-#:   classify  `rbcshear classify --model deformable --potential F0 --shear-rate 1 --eta-in 0.5`:
-#:             CPU 16.7 s cold, 1.0 s warm (wall 20.6 s, 1.0 s)
-#:   run       `rbcshear run scenes/main.toml`: CPU 35.6 s cold, 11.1 s warm (wall 63.0 s, 18.4 s)
-#:   calibrate `rbcshear calibrate --preset fast`: CPU 49.8 s cold, 16.2 s warm (wall 111 s, 25.5 s)
+#: wall time was 1.3-2.5x more). classify (`rbcshear classify --model deformable
+#: --potential F0 --shear-rate 1 --eta-in 0.5`): CPU 16.7 s cold, 1.0 s warm (wall 20.6 s,
+#: 1.0 s); run (`rbcshear run scenes/main.toml`): CPU 35.6 s cold, 11.1 s warm (wall
+#: 63.0 s, 18.4 s); calibrate (`rbcshear calibrate --preset fast`): CPU 49.8 s cold, 16.2 s
+#: warm (wall 111 s, 25.5 s).
 COLD_COMPILE_SECONDS = {"classify": 16, "run": 25, "calibrate": 34}
-#: the estimate for any other command
-DEFAULT_COLD_COMPILE_SECONDS = 20
+#: the commands whose estimate is another's (not measured themselves): the mesh commands
+#: compile the mesh kernels as calibrate does; the others the reduced model's, as classify
+SAME_AS = {"mesh": "calibrate", "stretch": "calibrate", "barrier": "calibrate", "family": "calibrate",
+           "flow": "calibrate"}
+#: the estimate for any other command: classify's (the reduced model's kernels)
+DEFAULT_COLD_COMPILE_SECONDS = COLD_COMPILE_SECONDS["classify"]
 
 _lock = threading.Lock()
 _state = {"registered": False, "announced": False, "seconds": DEFAULT_COLD_COMPILE_SECONDS}
@@ -79,7 +83,7 @@ def watch_compilation(what: str | None = None, stream=None) -> None:
     from numba.core import event  # lazy: numba costs ≈ 0.4 s to import, only computing commands need it
 
     with _lock:
-        _state["seconds"] = COLD_COMPILE_SECONDS.get(what, DEFAULT_COLD_COMPILE_SECONDS)
+        _state["seconds"] = COLD_COMPILE_SECONDS.get(SAME_AS.get(what, what), DEFAULT_COLD_COMPILE_SECONDS)
         if _state["registered"]:
             return
         _state["registered"] = True
@@ -95,4 +99,4 @@ def watch_compilation(what: str | None = None, stream=None) -> None:
     event.register("numba:compile", _FirstCompile())
 
 
-__all__ = ["watch_compilation", "compile_line", "COLD_COMPILE_SECONDS", "DEFAULT_COLD_COMPILE_SECONDS"]
+__all__ = ["watch_compilation", "compile_line", "COLD_COMPILE_SECONDS", "SAME_AS", "DEFAULT_COLD_COMPILE_SECONDS"]
