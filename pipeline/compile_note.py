@@ -8,7 +8,10 @@ triggers none (numba.core.dispatcher: the cache is tried first, the event wraps 
 compiler). So the line is printed exactly when the cache is cold or stale (a new install,
 an edited kernel, a new ``NUMBA_CACHE_DIR``), once per process, and never for kernels that
 are compiled in every process by design (``cache=False``: they are part of a run's time).
-It is silent with ``rbcshear --quiet`` / ``RBCSHEAR_QUIET=1``.
+Like the progress bars it is shown only when stderr is a terminal or the code runs in a
+notebook, and not with ``rbcshear --quiet`` / ``RBCSHEAR_QUIET=1``
+(:func:`pipeline.progress.progress_enabled`): ``--json`` output, logs and captured stderr
+stay clean.
 
 The estimate is the measured cold-cache time of the work a command compiles
 (:data:`COLD_COMPILE_SECONDS`).
@@ -19,7 +22,7 @@ import os
 import sys
 import threading
 
-from pipeline.progress import quiet
+from pipeline.progress import progress_enabled
 
 #: seconds of compilation of a cold numba cache, by command: measured on the development
 #: machine (2 cores shared with other jobs: measured under load, load average 2-5),
@@ -69,8 +72,8 @@ def _announce(dispatcher, stream) -> None:
         if _state["announced"]:
             return
         _state["announced"] = True
-    if quiet():
-        return
+    if stream is None and not progress_enabled():
+        return          # as the bars: a terminal or a notebook, not quiet (captured stderr stays clean)
     stream = stream or sys.stderr
     stream.write(compile_line(_state["seconds"], _cache_place(dispatcher)) + "\n")
     stream.flush()
@@ -78,8 +81,9 @@ def _announce(dispatcher, stream) -> None:
 
 def watch_compilation(what: str | None = None, stream=None) -> None:
     """Print :func:`compile_line` once, before the first compilation numba does in this
-    process (not for kernels loaded from its cache). ``what``: the command or work whose
-    measured compile time is quoted (:data:`COLD_COMPILE_SECONDS`). Imports numba."""
+    process (not for kernels loaded from its cache), on stderr when progress is shown
+    (or on ``stream`` if given). ``what``: the command or work whose measured compile time
+    is quoted (:data:`COLD_COMPILE_SECONDS`, :data:`SAME_AS`). Imports numba."""
     from numba.core import event  # lazy: numba costs ≈ 0.4 s to import, only computing commands need it
 
     with _lock:

@@ -1,6 +1,7 @@
 """The line before a cold compilation (issue 24 item 6): printed once, to stderr, before
 numba compiles a cached kernel; not when the kernel is loaded from numba's cache, not for
-kernels compiled in every process by design (cache=False), not with --quiet."""
+kernels compiled in every process by design (cache=False), not with --quiet, and (as the
+progress bars) only when stderr is a terminal."""
 import os
 import subprocess
 import sys
@@ -14,6 +15,23 @@ ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = textwrap.dedent("""
     import sys
     sys.path.insert(0, sys.argv[1])
+
+
+    class Terminal:                # stderr as a terminal: the line is shown as the bars are
+        def __init__(self, stream):
+            self.stream = stream
+
+        def isatty(self):
+            return sys.argv[2] == "tty"
+
+        def write(self, text):
+            return self.stream.write(text)
+
+        def flush(self):
+            self.stream.flush()
+
+
+    sys.stderr = Terminal(sys.stderr)
     from pipeline.compile_note import watch_compilation
     watch_compilation("classify")
     import numba
@@ -26,7 +44,7 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
-def _run(tmp_path, cache_dir, quiet=False):
+def _run(tmp_path, cache_dir, quiet=False, tty=True):
     (tmp_path / "kernel_mod.py").write_text(textwrap.dedent("""
         import numba
 
@@ -46,7 +64,8 @@ def _run(tmp_path, cache_dir, quiet=False):
     env.pop("RBCSHEAR_QUIET", None)
     if quiet:
         env["RBCSHEAR_QUIET"] = "1"
-    out = subprocess.run([sys.executable, "-c", SCRIPT, str(ROOT)], capture_output=True, text=True,
+    out = subprocess.run([sys.executable, "-c", SCRIPT, str(ROOT), "tty" if tty else "pipe"],
+                         capture_output=True, text=True,
                          env=env, cwd=tmp_path, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ok 4.0"
@@ -64,6 +83,8 @@ def test_one_line_before_a_cold_compilation_none_once_cached(tmp_path):
     assert not [line for line in warm if "compiling" in line], warm
 
 
-def test_quiet_has_no_line(tmp_path):
+def test_quiet_or_not_a_terminal_has_no_line(tmp_path):
     lines = _run(tmp_path, tmp_path / "numba-cache", quiet=True)
+    assert not [line for line in lines if "compiling" in line], lines
+    lines = _run(tmp_path, tmp_path / "numba-cache2", tty=False)      # a log, --json, captured stderr
     assert not [line for line in lines if "compiling" in line], lines
