@@ -67,7 +67,9 @@ def test_the_installed_distribution_has_the_same_version():
     if dist is None:
         pytest.skip("the imported pipeline is not the installed rbcshear's code (a checkout on PYTHONPATH)")
     assert PEP440.fullmatch(dist.version), dist.version
-    assert dist.version == pipeline.__version__
+    assert dist.version == pipeline.__version__, \
+        "pipeline/_build_version.py differs from the installed metadata (a wheel built here since the install?): " \
+        "pip install -e . again"
     assert (ROOT / "pipeline" / "_build_version.py").is_file() or "site-packages" in pipeline.__file__
 
 
