@@ -1,33 +1,42 @@
-"""What each number in a result is: its unit and, where the key is terse, its long name
-(the vocabulary of results files, tables and JSON; docs/files.md).
+"""What each number in a result is: its unit and its long name, by where it sits (the
+vocabulary of results files, tables and JSON; docs/files.md).
 
-One definition serves the results files (the ``units`` and ``long_name`` attributes of every
-dataset, :mod:`pipeline.results`) and the printed tables (:func:`display_unit`).
+One definition serves the results files (the ``units``, ``model_unit`` and ``long_name``
+attributes of every dataset, :mod:`pipeline.results`), the potentials, family and sweep
+files, and the printed tables (:func:`display_unit`).
 
-**Units** are UDUNITS strings as the CF conventions use them (``um``, ``pN``, ``pN um``,
-``s-1``, ``mPa s``, ``degree``), ``1`` for a dimensionless number, and two units of the
-model that UDUNITS does not know: ``mu R0^2`` (energy in units of the shear modulus times
-R0², spec 0; 1 μR0² = 64.46 pN·μm) and ``tau-1`` (per time unit τ = η0R0/μ). The reduced
-model's quantities are dimensionless: times are strains t̃ = γ̇t, shear rates are
-γ̇* = γ̇τ, frequencies f_θ, f_φ count half-turns (changes of π, spec 1.4) per unit γ̇t;
-a physical frequency is in revolutions (full 2π turns) per second, named ``_rev_per_s``
-(unit ``s-1``, printed rev/s). No key carries Hz: a half-turn rate is not a cycle rate.
+**Units** are strings that both UDUNITS-2 (the CF conventions) and pint parse: ``um``,
+``um^2``, ``pN``, ``pN um``, ``pN/um``, ``1/s``, ``mPa s``, ``Pa``, ``degree``, ``rad``,
+``s``, ``J``; ``1`` for a dimensionless number. The model's own units are not SI and
+neither parser knows them: ``mu R0^2`` (energy in units of the shear modulus times R0²,
+spec 0; 1 μR0² = 64.46 pN·μm at μ = 6 pN/μm), ``(mu R0^2)^2`` and ``1/tau`` (per time unit
+τ = η0R0/μ). A number in one of them is a ratio to that unit, so a file stores it with
+``units = "1"`` and names the unit in the attribute ``model_unit`` (:func:`file_units`):
+a CF or pint reader sees a dimensionless number, which it is, and is not handed a unit it
+would misparse. The reduced model's quantities are dimensionless: times are strains
+t̃ = γ̇t, shear rates are γ̇* = γ̇τ, frequencies f_θ, f_φ count half-turns (changes of π,
+spec 1.4) per unit γ̇t; a physical frequency is in revolutions (full 2π turns) per second,
+named ``_rev_per_s`` (unit ``1/s``, printed rev/s). No key carries Hz: a half-turn rate is
+not a cycle rate.
 
-**Rules**, first match wins: an exact name in :data:`QUANTITIES`; a unit suffix of
-:data:`UNIT_SUFFIXES` (the package's naming convention: ``force_pN``, ``theta_mean_deg``);
-a prefix of :data:`PREFIXES` (``n_`` counts); else the unit is unknown (``""``): a test
-keeps every number the bundled scenes write known.
+**Rules**, first match wins: the key inside one of its enclosing groups in
+:data:`CONTEXT_QUANTITIES` (nearest group first: an orbit's ``swinging/alpha13_max`` is the
+largest α13 it visited, a coefficient set's ``coefficient_set/alpha13_max`` its cap); an
+exact name in :data:`QUANTITIES`; a unit suffix of :data:`UNIT_SUFFIXES` (the package's
+naming convention: ``force_pN``, ``theta_mean_deg``); a prefix of :data:`PREFIXES`
+(``n_`` counts); else the unit is unknown (``""``): a test keeps every number the bundled
+scenes write known.
 """
 from __future__ import annotations
 
 #: unit suffix of a key → (UDUNITS unit, the unit as printed); longer suffixes first
 UNIT_SUFFIXES = (("_pN_per_um", "pN/um", "pN/μm"), ("_n_per_m", "N/m", "N/m"),
-                 ("_rev_per_s", "s-1", "rev/s"), ("_per_s", "s-1", "1/s"), ("_mpas", "mPa s", "mPa·s"), ("_Pa", "Pa", "Pa"),
+                 ("_rev_per_s", "1/s", "rev/s"), ("_per_s", "1/s", "1/s"), ("_mpas", "mPa s", "mPa·s"), ("_Pa", "Pa", "Pa"),
                  ("_deg", "degree", "deg"), ("_rad", "rad", "rad"),
-                 ("_um2", "um2", "μm²"), ("_um3", "um3", "μm³"), ("_um", "um", "μm"),
+                 ("_um2", "um^2", "μm²"), ("_um3", "um^3", "μm³"), ("_um", "um", "μm"),
                  ("_pNum", "pN um", "pN·μm"), ("_pN", "pN", "pN"), ("_muR0sq", "mu R0^2", "μR0²"),
                  ("_J", "J", "J"), ("_seconds", "s", "s"), ("_s", "s", "s"),
-                 ("_per_tau", "tau-1", "1/τ"), ("_per_gamma", "1", ""))
+                 ("_per_tau", "1/tau", "1/τ"), ("_per_gamma", "1", ""))
 
 _STRAIN = "1"
 _F = "half-turns (changes of pi) per unit strain gamma_dot t"
@@ -44,7 +53,7 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "phi_mean": ("rad", "time-mean membrane phase"), "phi_amplitude": ("rad", "peak-to-peak swing of phi (max - min over the measured run)"),
     "alpha13_mean": ("1", "time-mean elongation"), "alpha13_amplitude": ("1", "peak-to-peak swing of alpha13 (max - min over the measured run)"),
     "alpha13_min": ("1", "smallest elongation the run visited"),
-    "alpha13_max": ("1", "largest elongation the run visited (a coefficient set's own alpha13_max: its cap)"),
+    "alpha13_max": ("1", "largest elongation the run visited"),
     "alpha13_range": ("1", "alpha13 range the polynomial was fitted over"),
     "cycle_alpha13": ("1", "elongation over one cycle"), "cycle_start": (_STRAIN, "strain at which the cycle starts"),
     "orbit_phi": ("rad", None), "section_theta": ("rad", "theta at the return-map section"),
@@ -55,8 +64,8 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "theta_rotations": ("1", "number of changes of pi of theta in the measured run"),
     "phi_rotations": ("1", "number of changes of pi of phi in the measured run"),
     "f_theta": ("1", "rotation frequency of theta, " + _F), "f_phi": ("1", "rotation frequency of phi, " + _F),
-    "f_theta_rev_per_s": ("s-1", "revolutions (2 pi turns) of theta per second = f_theta gamma_dot / 2"),
-    "f_phi_rev_per_s": ("s-1", "revolutions (2 pi turns) of the membrane phase phi per second "
+    "f_theta_rev_per_s": ("1/s", "revolutions (2 pi turns) of theta per second = f_theta gamma_dot / 2"),
+    "f_phi_rev_per_s": ("1/s", "revolutions (2 pi turns) of the membrane phase phi per second "
                                 "= f_phi gamma_dot / 2 (the tank-treading frequency)"),
     "f_theta_stderr": ("1", "standard error of f_theta"), "f_phi_stderr": ("1", "standard error of f_phi"),
     "rotation_number": ("1", "f_theta/(f_theta + f_phi)"),
@@ -105,8 +114,8 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "v_star": ("1", "reduced volume V*"), "samples": ("1", "number of cells sampled"),
     "max_abs_error_checked": ("1", "largest error of the surrogate at the checked cells (reduced shear rate)"),
     "counts": ("1", "cells per histogram bin"), "bin_edges": ("", "histogram bin edges (unit of the quantity)"),
-    "group_conditions": ("mPa s; s-1", "per measured group: outer viscosity eta0 (mPa s) and shear rate "
-                                       "gamma_dot (s-1), one row each"),
+    "group_conditions": ("mPa s; 1/s", "per measured group: outer viscosity eta0 (mPa s) and shear rate "
+                                       "gamma_dot (1/s), one row each"),
     "reasons": ("1", None), "overridden": ("1", None), "snaps": ("1", None),
     # calibration: fitted functions of alpha13 (spec 2.4)
     "F1": ("mu R0^2", "free energy at phi = 0"), "F2": ("mu R0^2", "free-energy increase at phi = pi/2"),
@@ -127,7 +136,7 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     # the mesh (spec 2.2)
     "mu": ("pN/um", "shear modulus"), "kappa": ("pN um", "bending rigidity"), "k2": ("1", "bond nonlinearity"),
     "k_area": ("pN/um", "global area penalty"), "k_local": ("pN/um", "local area penalty"),
-    "k_volume": ("pN/um2", "volume penalty"), "tracer_stiffness": ("pN/um", "stiffness of the phase tracers"),
+    "k_volume": ("pN/um^2", "volume penalty"), "tracer_stiffness": ("pN/um", "stiffness of the phase tracers"),
     "mirror_stiffness": ("pN/um", None), "obtuse_band": ("1", "blend band of the obtuse-triangle switch"),
     "reduced_volume": ("1", "reduced volume V/(4 pi R0^3/3)"),
     "area_rel_dev": ("1", "relative deviation of the area from S"),
@@ -165,7 +174,7 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "capillary_number": ("1", "capillary number Ca = eta0 gamma_dot R/mu"),
     "taylor_strain": (_STRAIN, "strain of the Taylor-deformation run"),
     "jeffery_aspect": ("1", "aspect ratio of the Jeffery spheroid"),
-    "dissipated_power": ("pN um s-1", "power sum F.u of the membrane forces"),
+    "dissipated_power": ("pN um/s", "power sum F.u of the membrane forces"),
     # bookkeeping
     "seconds": ("s", "wall-clock time of the computation"), "evaluations": ("1", "number of evaluations"),
     "stderr": ("1", "standard error (unit of the quantity)"),
@@ -179,7 +188,7 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "shear_rate_tb": ("1", "reduced shear rate of the tumbling boundary"),
     "shear_rate_tt": ("1", "reduced shear rate of the tank-treading boundary"),
     # the calibration's material parameters (spec 0) and what it reports of F2 and the holds (issue 20)
-    "area": ("um2", "membrane area S"), "volume": ("um3", "cell volume V"),
+    "area": ("um^2", "membrane area S"), "volume": ("um^3", "cell volume V"),
     "shear_modulus": ("pN/um", "shear modulus mu"), "bending_rigidity": ("pN um", "bending rigidity kappa"),
     "kappa_star": ("1", "reduced bending rigidity kappa/(mu R0^2)"),
     "F1_form_rms_factor": ("1", "an F1 form is admissible within this factor of the default's relative RMS"),
@@ -227,11 +236,66 @@ DIMENSIONLESS_GROUPS = frozenset({"patches", "spread", "nodes", "regimes", "dire
                                   "curve_sd_at_alpha13"})
 
 
-def describe(key: str) -> tuple[str, str | None]:
-    """(unit, long name) of a result key on its own: ``("", None)`` when the vocabulary
-    does not know it; ``point_X`` is described as ``X``. (In a results file a key also
-    takes the unit of the group it is in where that says more: :mod:`pipeline.results`.)"""
+#: (enclosing group, key) → (unit, long name): what a key means inside that group, where it
+#: differs from its meaning elsewhere (:func:`describe` looks at the nearest group first)
+_CAP = ("1", "cap on alpha13 of the coefficient set: the model stops a state beyond it")
+_SET_RANGE = ("1", "alpha13 range over which the coefficient set's polynomials were fitted")
+CONTEXT_QUANTITIES: dict[tuple[str, str], tuple[str, str | None]] = {
+    ("coefficient_set", "alpha13_max"): _CAP, ("coefficients", "alpha13_max"): _CAP,
+    ("coefficient_set", "alpha13_range"): _SET_RANGE, ("coefficients", "alpha13_range"): _SET_RANGE,
+    ("swinging", "alpha13_max"): ("1", "largest alpha13 the orbit visited in the measured run"),
+    ("swinging", "alpha13_min"): ("1", "smallest alpha13 the orbit visited in the measured run"),
+    ("swinging", "alpha13_mean"): ("1", "time-mean alpha13 of the orbit over the measured run"),
+    **{(f, "values"): ("mu R0^2" if f in ("F1", "F2") else "1",
+                       f"coefficients of the polynomial {f}, lowest power first")
+       for f in ("F1", "F2", "alpha12", "f2", "f3")},
+    **{(f, "powers"): ("1", f"powers of alpha13 of the terms of {f}") for f in ("F1", "F2", "alpha12", "f2", "f3")},
+    ("fits", "coefficients"): ("", "polynomial coefficients, lowest power first (unit of the fit)"),
+    ("fits", "covariance"): ("", "covariance of the coefficients (unit of the fit, squared)"),
+    ("mesh", "r0"): ("um", "rest length of each bond"),
+}
+
+#: the model's own units (not SI; :func:`file_units`)
+MODEL_UNITS = frozenset({"mu R0^2", "(mu R0^2)^2", "1/tau"})
+#: other spellings found in older files and in the calibration's words → the spelling here
+_SPELLINGS = {"mu*R0^2": "mu R0^2", "(mu*R0^2)^2": "(mu R0^2)^2", "tau-1": "1/tau", "s-1": "1/s",
+              "pN*um": "pN um", "pN um s-1": "pN um/s", "um2": "um^2", "um3": "um^3", "pN/um2": "pN/um^2",
+              "deg": "degree", "mPa*s": "mPa s", "bool": "1"}
+
+
+def canonical_unit(unit: str) -> str:
+    """``unit`` in this module's spelling (``mu*R0^2`` → ``mu R0^2``, ``s-1`` → ``1/s``,
+    ``deg`` → ``degree``); a unit it does not know is returned unchanged."""
+    unit = str(unit).strip()
+    return _SPELLINGS.get(unit, unit)
+
+
+def file_units(unit: str) -> tuple[str, str | None]:
+    """(``units`` attribute, ``model_unit`` attribute or None) of a number in ``unit``: a
+    unit both UDUNITS and pint parse is stored as it is; one of the model's own units
+    (:data:`MODEL_UNITS`) as ``"1"`` with the unit named beside it; a per-column list
+    (``"mPa s; 1/s"``) unit by unit."""
+    unit = canonical_unit(unit)
+    if ";" in unit:
+        parts = [file_units(u) for u in unit.split(";")]
+        if any(m for _, m in parts):
+            return "; ".join(u for u, _ in parts), "; ".join(m or u for u, m in parts)
+        return "; ".join(u for u, _ in parts), None
+    if unit in MODEL_UNITS:
+        return "1", unit
+    return unit, None
+
+
+def describe(key: str, context=()) -> tuple[str, str | None]:
+    """(unit, long name) of a result key inside the groups ``context`` (their keys, outermost
+    first): ``("", None)`` when the vocabulary does not know it; ``point_X`` is described as
+    ``X``. (In a results file a key also takes the unit of the group it is in where that says
+    more: :mod:`pipeline.results`.)"""
     key = str(key)
+    for group in reversed(tuple(context)):
+        hit = CONTEXT_QUANTITIES.get((str(group), key))
+        if hit is not None:
+            return hit
     if key in QUANTITIES:
         return QUANTITIES[key]
     for suffix, unit, _ in UNIT_SUFFIXES:
@@ -240,7 +304,7 @@ def describe(key: str) -> tuple[str, str | None]:
     for prefix, unit in PREFIXES:
         if key.startswith(prefix):
             if unit is None:
-                return describe(key[len(prefix):])
+                return describe(key[len(prefix):], context)
             return unit, None
     return "", None
 
@@ -256,4 +320,4 @@ def display_unit(key: str) -> str:
     return ""
 
 
-__all__ = ["UNIT_SUFFIXES", "QUANTITIES", "FUNCTION_UNIT_KEYS", "GENERIC_KEYS", "DIMENSIONLESS_GROUPS", "PREFIXES", "describe", "display_unit"]
+__all__ = ["UNIT_SUFFIXES", "QUANTITIES", "CONTEXT_QUANTITIES", "MODEL_UNITS", "canonical_unit", "file_units", "FUNCTION_UNIT_KEYS", "GENERIC_KEYS", "DIMENSIONLESS_GROUPS", "PREFIXES", "describe", "display_unit"]

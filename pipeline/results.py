@@ -8,15 +8,21 @@ docs/files.md), in the habits of CF and H5MD:
 
 - the root carries ``schema`` and ``schema_version`` (attributes);
 - a dict is a group; a number (int, float) is a scalar dataset and an array or a list of
-  numbers a dataset, each with a ``units`` attribute (UDUNITS; ``1`` for dimensionless)
-  and a ``long_name`` where the key is terse (:mod:`pipeline.quantities`);
+  numbers a dataset, each with a ``units`` attribute (a unit UDUNITS and pint both parse;
+  ``1`` for dimensionless, and for the model's own units, which ``model_unit`` then names:
+  ``mu R0^2``) and a ``long_name`` where the key is terse, both by where the number sits
+  (:mod:`pipeline.quantities`);
+- a group laid on a grid (``axes`` and ``coords``: a sweep, a staircase, a regime map)
+  holds its axes as HDF5 dimension scales named after them (version 2), attached to every
+  array on the grid, so netCDF readers (xarray with h5netcdf) see named dimensions;
 - words are string attributes, yes/no flags boolean attributes, a missing value (None) an
   empty attribute; arrays of words are string datasets;
 - a list that is not a flat array of numbers or words is a group marked
   ``rbcshear_kind = "list"`` whose members are named ``0``, ``1``, …
 
-Version 0 (``__schema__ = "rbcshear.tree"``, every non-array value a JSON string) is
-still read. A file of another schema, or of a newer version, is refused with the reason.
+Version 1 (the grid's axes in a ``coords`` group, no dimension scales, units spelled
+``s-1``, ``um2``, ``mu R0^2``) and version 0 (``__schema__ = "rbcshear.tree"``, every
+non-array value a JSON string) are still read. A file of another schema, or of a newer version, is refused with the reason.
 
 At the bottom of :mod:`pipeline`: the scenes, the calibration and the commands use it; it
 imports none of them.
@@ -28,14 +34,18 @@ from dataclasses import asdict, is_dataclass
 
 import numpy as np
 
-from pipeline.quantities import DIMENSIONLESS_GROUPS, FUNCTION_UNIT_KEYS, GENERIC_KEYS, describe
+from pipeline import labelled
+from pipeline.labelled import flat_array as _flat_array
+from pipeline.labelled import grid_of, is_number as _is_number, member_names as _member_names
+from pipeline.quantities import (DIMENSIONLESS_GROUPS, FUNCTION_UNIT_KEYS, GENERIC_KEYS, canonical_unit, describe,
+                                 file_units)
 from reduced_model.coefficients import CoefficientSet, Polynomial
 
 #: the results-file schema this package writes, and the version of its layout
 SCHEMA = "rbcshear.results"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 #: attribute names the layout reserves on groups (a dataset's attributes are all the layout's)
-_RESERVED = ("schema", "schema_version", "rbcshear_kind")
+_RESERVED = ("schema", "schema_version", "rbcshear_kind", "rbcshear_coordinate", "rbcshear_key")
 _OLD_SCHEMA = "rbcshear.tree"
 
 
@@ -61,49 +71,58 @@ def to_tree(value):
 
 # --- the results file ---------------------------------------------------------------------
 class ResultsTree(dict):
-    """A results file read by :func:`load`: the tree as a dict, and beside it ``units`` and
-    ``long_names`` (dicts keyed by the ``/``-joined path of each dataset), ``schema`` and
-    ``schema_version``."""
+    """A results file read by :func:`load`: the tree as a dict, and beside it ``units``,
+    ``model_units`` and ``long_names`` (dicts keyed by the ``/``-joined path of each
+    dataset; a grid's axis is at ``.../coords/<axis>``), ``schema`` and ``schema_version``.
+    :meth:`to_xarray` and :meth:`to_dataframe` give a group as labelled arrays or a table."""
 
-    def __init__(self, tree, units, long_names, schema, version):
+    def __init__(self, tree, units, long_names, schema, version, model_units=None):
         super().__init__(tree)
         self.units, self.long_names = units, long_names
+        self.model_units = dict(model_units or {})
         self.schema, self.schema_version = schema, version
 
     def unit(self, path: str) -> str:
-        """The unit of the number at ``path`` (``"stages/sweep/shear_rate"``)."""
-        return self.units[path.strip("/")]
+        """The unit of the number at ``path`` (``"stages/sweep/shear_rate"``): its model
+        unit where it has one (``mu R0^2``; the file's ``units`` is then ``1``), else its
+        ``units``."""
+        path = path.strip("/")
+        return self.model_units.get(path) or self.units[path]
 
+    def group(self, path: str = ""):
+        """The member of the tree at ``path`` (``"stages/sweep"``); KeyError naming the
+        path and the keys that are there when it is not in the tree."""
+        return labelled.member(self, path)
 
-def _is_number(v) -> bool:
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+    def attributes(self, path: str) -> dict:
+        """The ``units``, ``model_unit`` and ``long_name`` of the dataset at ``path``."""
+        out = {}
+        for name, table in (("units", self.units), ("model_unit", self.model_units), ("long_name", self.long_names)):
+            if path in table:
+                out[name] = table[path]
+        return out
 
+    def to_xarray(self, path: str = ""):
+        """The group at ``path`` as an ``xarray.Dataset`` (:func:`pipeline.labelled.to_xarray`:
+        a sweep's arrays on its named axes, each with its units and long name). Needs xarray."""
+        return labelled.to_xarray(self.group(path), path, self.attributes)
 
-def _flat_array(value: list):
-    """A list as one array when it is a flat (or rectangular) array of numbers, flags or
-    words; else None (it becomes a list group)."""
-    if not value:
-        return np.zeros(0)
-    if all(isinstance(v, str) for v in value):
-        return np.asarray(value, dtype=object)
-    if all(isinstance(v, (bool, np.bool_)) for v in value):
-        return np.asarray(value, dtype=bool)
-    if all(_is_number(v) for v in value):
-        return np.asarray(value, dtype=float if any(isinstance(v, (float, np.floating)) for v in value) else np.int64)
-    if all(isinstance(v, list) and v and all(_is_number(x) for x in v) for v in value) \
-            and len({len(v) for v in value}) == 1:
-        return np.asarray(value)
-    return None
+    def to_dataframe(self, path: str = ""):
+        """The group at ``path`` as a ``pandas.DataFrame`` (:func:`pipeline.labelled.to_dataframe`:
+        a list of records, a grid's points or a group of equal-length 1-D arrays; the units in
+        ``df.attrs["units"]``). Needs pandas (it comes with xarray)."""
+        return labelled.to_dataframe(self.group(path), path, self.attributes)
 
 
 def _unit_of(key: str, context) -> tuple[str, str | None]:
     """(unit, long name) of the number ``key`` inside groups whose unit context is
-    ``context`` = (unit or None, forced): a dimensionless group forces "1"; a statistic
-    (``max``), a fitted function's coefficients and a key the vocabulary does not know take
-    the unit of the group they are in (``holding_forces_pN/max``, ``tau_tb_Pa/histogram/
-    bin_edges``, ``fits/F1/stderr``)."""
-    unit, long_name = describe(key)
-    inherited, forced = context
+    ``context`` = (unit or None, forced, path of the enclosing groups' keys): a
+    dimensionless group forces "1"; a statistic (``max``), a fitted function's coefficients
+    and a key the vocabulary does not know take the unit of the group they are in
+    (``holding_forces_pN/max``, ``tau_tb_Pa/histogram/bin_edges``, ``fits/F1/stderr``); the
+    long name is the key's in its place (:func:`pipeline.quantities.describe`)."""
+    inherited, forced, path = context
+    unit, long_name = describe(key, path)
     if forced:
         return "1", long_name
     if inherited and (not unit or key in GENERIC_KEYS or key in FUNCTION_UNIT_KEYS):
@@ -115,12 +134,16 @@ def _unit_of(key: str, context) -> tuple[str, str | None]:
 
 def _context_for(key: str, tree, context):
     """The unit context inside the group ``key`` (see :func:`_unit_of`)."""
+    path = context[2] + (key,)
     if context[1] or key in DIMENSIONLESS_GROUPS:
-        return ("1", True)
+        return ("1", True, path)
     if isinstance(tree, dict) and isinstance(tree.get("units"), str):
-        return (tree["units"].replace("*", " "), False)   # a fitted function names its unit ('mu*R0^2')
-    unit = describe(key)[0]
-    return (unit, False) if unit else context
+        return (canonical_unit(tree["units"]), False, path)   # a fitted function names its unit ('mu*R0^2')
+    unit = describe(key, context[2])[0]
+    return (unit, False, path) if unit else (context[0], context[1], path)
+
+
+_TOP = (None, False, ())
 
 
 def _word_attribute(obj_id, name: str, text: str) -> None:
@@ -135,6 +158,16 @@ def _word_attribute(obj_id, name: str, text: str) -> None:
     space = h5s.create(h5s.SCALAR)
     attr = h5a.create(obj_id, name.encode(), stype, space)
     attr.write(np.asarray(text, dtype=h5py.string_dtype()))
+
+
+def _label(ds_id, unit: str, long_name: str | None) -> None:
+    """The ``units``, ``model_unit`` and ``long_name`` attributes of a numeric dataset."""
+    units, model_unit = file_units(unit)
+    _word_attribute(ds_id, "units", units)
+    if model_unit:
+        _word_attribute(ds_id, "model_unit", model_unit)
+    if long_name:
+        _word_attribute(ds_id, "long_name", long_name)
 
 
 def _put_dataset(group, key, data, unit_key, context, kind=None):
@@ -153,10 +186,7 @@ def _put_dataset(group, key, data, unit_key, context, kind=None):
     else:
         ds_id = group.create_dataset(key, data=data).id
     if data.dtype.kind in "iuf":
-        unit, long_name = _unit_of(unit_key, context)
-        _word_attribute(ds_id, "units", unit)
-        if long_name:
-            _word_attribute(ds_id, "long_name", long_name)
+        _label(ds_id, *_unit_of(unit_key, context))
     if kind:
         _word_attribute(ds_id, "rbcshear_kind", kind)
 
@@ -192,14 +222,58 @@ def _put(group, key, value, unit_key, context):
         group.attrs[key] = str(value)
 
 
-def _put_group(group, tree: dict, context=(None, False)) -> None:
+def _put_coordinates(group, grid, tree, context) -> list:
+    """The coordinates of a grid group (schema version 2): one dataset per axis in the group
+    itself, each an HDF5 dimension scale named after its axis and marked
+    ``rbcshear_coordinate = <axis>`` (read back into ``coords``)."""
+    scales = []
+    for axis, values in grid:
+        _put_dataset(group, axis, values, axis, (context[0], context[1], context[2] + ("coords",)))
+        ds = group[axis]
+        ds.make_scale(axis)          # netCDF: a dimension is named by its coordinate variable
+        _word_attribute(ds.id, "rbcshear_coordinate", axis)
+        scales.append(ds)
+    return scales
+
+
+def _attach_scales(group, scales, top=True) -> None:
+    """Attach the grid's dimension scales to every dataset of ``group`` (and of its
+    subgroups that are not grids of their own) whose shape is the grid's."""
+    import h5py  # lazy: h5py loads only when a file is written
+
+    shape = tuple(len(s) for s in scales)
+    for key, item in group.items():
+        if isinstance(item, h5py.Group):
+            if not any("rbcshear_coordinate" in c.attrs for c in item.values() if isinstance(c, h5py.Dataset)):
+                _attach_scales(item, scales, top=False)
+            continue
+        if "rbcshear_coordinate" in item.attrs or (top and key in ("shape", "axes", "axis_units")):
+            continue
+        if item.shape == shape:       # (netCDF readers refuse a mix of named and unnamed dimensions)
+            for i, scale in enumerate(scales):
+                item.dims[i].attach_scale(scale)
+
+
+def _put_group(group, tree: dict, context=_TOP) -> None:
+    grid = grid_of(tree)
+    scales, renamed = [], (_member_names(tree, grid) if grid else {})
     for key, value in tree.items():
         key = str(key)
         if "/" in key or key in (".", ""):
             raise ValueError(f"result key {key!r} cannot be an HDF5 name")
         if key in _RESERVED:
             raise ValueError(f"result key {key!r} is reserved by the results-file layout")
+        if grid is not None and key == "coords":
+            scales = _put_coordinates(group, grid, tree, context)
+            continue
+        if key in renamed:
+            _put(group, renamed[key], value, key, context)
+            if renamed[key] in group:              # (a word or a flag is an attribute: no clash)
+                _word_attribute(group[renamed[key]].id, "rbcshear_key", key)
+            continue
         _put(group, key, value, key, context)
+    if scales:
+        _attach_scales(group, scales)
 
 
 def write_tree(path, tree: dict) -> None:
@@ -270,25 +344,38 @@ def checked_read(ds, path: str, budget: list | None = None):
     return ds[()]
 
 
-def _get(item, path, units, long_names, depth=0, budget=None):
+def _get(item, path, units, long_names, depth=0, budget=None, model_units=None):
     import h5py  # lazy: h5py loads only when a file is read
 
     if depth > MAX_DEPTH:
         raise HostileFile(f"{path}: groups nested deeper than {MAX_DEPTH} (or a cycle of links); not read")
     if budget is None:
         budget = [MAX_FILE_BYTES]
+    model_units = {} if model_units is None else model_units
     if isinstance(item, h5py.Group):
         out = {}
         for key, value in item.attrs.items():
             if key not in _RESERVED:
                 out[key] = _attr_value(value)
         for key, child in plain_children(item, path):
-            out[key] = _get(child, f"{path}/{key}" if path else key, units, long_names, depth + 1, budget)
+            axis = child.attrs.get("rbcshear_coordinate") if isinstance(child, h5py.Dataset) else None
+            if axis is not None:      # a grid's coordinate (version 2): back into coords
+                axis = _attr_value(axis)
+                cpath = f"{path}/coords/{axis}" if path else f"coords/{axis}"
+                out.setdefault("coords", {})[axis] = _get(child, cpath, units, long_names, depth + 1, budget,
+                                                          model_units)
+                continue
+            if "rbcshear_key" in child.attrs:      # a member stored under another name (version 2)
+                key = _attr_value(child.attrs["rbcshear_key"])
+            out[key] = _get(child, f"{path}/{key}" if path else key, units, long_names, depth + 1, budget,
+                            model_units)
         if item.attrs.get("rbcshear_kind") == "list":
             return [out[k] for k in sorted(out, key=int)]
         return out
     if "units" in item.attrs:
         units[path] = _attr_value(item.attrs["units"])
+    if "model_unit" in item.attrs:
+        model_units[path] = _attr_value(item.attrs["model_unit"])
     if "long_name" in item.attrs:
         long_names[path] = _attr_value(item.attrs["long_name"])
     if h5py.check_string_dtype(item.dtype) is not None:
@@ -351,7 +438,7 @@ def load(path) -> ResultsTree:
 def _load_open(fh, path) -> "ResultsTree":
     schema = _attr_value(fh.attrs.get("schema", fh.attrs.get("__schema__")))
     if schema == _OLD_SCHEMA:
-        return ResultsTree(_get_version0(fh), {}, {}, schema, 0)
+        return ResultsTree(_get_version0(fh), {}, {}, schema, 0)   # version 0 had no units
     if schema != SCHEMA:
         hint = (" (a potentials file: read it with pipeline.calibration.potentials_file.read_potentials)"
                 if schema == "rbcshear.potentials" else
@@ -364,9 +451,9 @@ def _load_open(fh, path) -> "ResultsTree":
         raise ValueError(f"{path}: results schema version {version!r} is not one this rbcshear "
                          f"{_package_version()} reads (versions 0–{SCHEMA_VERSION}); "
                          "read it with the rbcshear that wrote it, or upgrade")
-    units, long_names = {}, {}
-    tree = _get(fh, "", units, long_names)
-    return ResultsTree(tree, units, long_names, schema, version)
+    units, long_names, model_units = {}, {}, {}
+    tree = _get(fh, "", units, long_names, model_units=model_units)
+    return ResultsTree(tree, units, long_names, schema, version, model_units)
 
 
 def read_tree(path) -> dict:
@@ -402,4 +489,4 @@ def coefficient_set_from_tree(tree: dict):
 
 __all__ = ["SCHEMA", "SCHEMA_VERSION", "ResultsTree", "HostileFile", "plain_children", "checked_read",
            "MAX_DATASET_BYTES", "MAX_FILE_BYTES", "MAX_DEPTH", "to_tree", "write_tree", "read_tree", "load",
-           "coefficient_set_tree", "coefficient_set_from_tree"]
+           "coefficient_set_tree", "coefficient_set_from_tree", "grid_of"]

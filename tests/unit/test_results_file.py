@@ -62,12 +62,14 @@ def test_numbers_are_numbers_with_units(tmp_path):
         assert tb.shape == () and tb.dtype.kind == "f" and tb.attrs["units"] == "1"
         assert "reduced shear rate" in tb.attrs["long_name"]
         assert fh["force_pN"].attrs["units"] == "pN" and fh["theta_mean_deg"].attrs["units"] == "degree"
-        assert fh["fit/coefficients_lowest_power_first"].attrs["units"] == "mu R0^2"   # the fit's unit
+        fit = fh["fit/coefficients_lowest_power_first"]                 # the fit's unit, a model unit:
+        assert fit.attrs["units"] == "1" and fit.attrs["model_unit"] == "mu R0^2"   # "1" and named beside
         assert fh["rows"].attrs["rbcshear_kind"] == "list" and fh["rows/1"].attrs["regime"] == "TT"
     r = load(path)
     assert r["shear_rate_tb"] == 0.0061 and isinstance(r["n_points"], int) and r["missing"] is None
     assert r["rows"][1] == {"shear_rate": 0.1, "regime": "TT"}
     assert r.unit("force_pN") == "pN" and r.unit("fit/n_points") == "1"
+    assert r.unit("fit/coefficients_lowest_power_first") == "mu R0^2" and r.units["fit/coefficients_lowest_power_first"] == "1"
 
 
 def test_reserved_and_unstorable_keys_are_refused(tmp_path):

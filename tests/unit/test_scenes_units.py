@@ -47,7 +47,7 @@ def test_no_vocabulary_unit_is_hz():
 
     assert all(u != "Hz" for _, u, _ in UNIT_SUFFIXES)
     assert all(u != "Hz" for u, _ in QUANTITIES.values())
-    assert describe("f_phi_rev_per_s")[0] == "s-1" and display_unit("f_phi_rev_per_s") == "rev/s"
+    assert describe("f_phi_rev_per_s")[0] == "1/s" and display_unit("f_phi_rev_per_s") == "rev/s"
     assert "revolutions" in QUANTITIES["f_phi_rev_per_s"][1]
     assert "half-turns" in QUANTITIES["f_phi"][1]
 
