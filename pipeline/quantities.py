@@ -236,6 +236,44 @@ DIMENSIONLESS_GROUPS = frozenset({"patches", "spread", "nodes", "regimes", "dire
                                   "curve_sd_at_alpha13"})
 
 
+
+#: the columns of a calibration's equilibria (one row per equilibrium state of a family,
+#: φ = 0 or φ = π/2; potentials files and calibration results, ``equilibria/<family>/``)
+_EQUILIBRIA: dict[str, tuple[str, str]] = {
+    "alpha13": ("1", "elongation alpha13 of the state's fitted ellipsoid"),
+    "alpha12": ("1", "in-plane asymmetry alpha12 of the state's fitted ellipsoid"),
+    "L1_um": ("um", "length of the cell along x1"), "L2_um": ("um", "length of the cell along x2"),
+    "L3_um": ("um", "length of the cell along x3"),
+    "force_pN": ("pN", "pulling force f of the state"), "separation_um": ("um", "separation d of the pulled patches"),
+    "target_separation_um": ("um", "separation asked for (displacement control; NaN under force control)"),
+    "energy_J": ("J", "free energy F of the state"), "energy_muR0sq": ("mu R0^2", "free energy F of the state"),
+    "free_energy_pNum": ("pN um", "free energy F of the state"),
+    "bond_energy_pNum": ("pN um", "bond (in-plane elastic) energy"), "bending_energy_pNum": ("pN um", "bending energy"),
+    "local_area_energy_pNum": ("pN um", "local area penalty energy"),
+    "global_area_penalty_pNum": ("pN um", "global area penalty energy"),
+    "volume_penalty_pNum": ("pN um", "volume penalty energy"), "tracer_energy_pNum": ("pN um", "phase-tracer energy"),
+    "internal_energy_muR0sq": ("mu R0^2", "internal energy (F without the tracers)"),
+    "max_holding_force_pN": ("pN", "largest holding force of the state"),
+    "max_residual_force_pN": ("pN", "largest residual force of the minimisation"),
+    "min_angle_deg": ("degree", "smallest triangle angle of the mesh"),
+    "n_folded_edges": ("1", "number of folded edges"), "n_sharp_edges": ("1", "number of sharp edges"),
+    "n_evaluations": ("1", "number of energy evaluations of the minimisation"),
+    "section_anisotropy": ("1", "anisotropy of the mid-section"),
+    "thin_axis_angle_deg": ("degree", "angle of the thinnest axis"),
+    "material_phase_rad": ("rad", "material (tank-treading) phase of the state"),
+    "pulled_extreme_fraction_plus": ("1", "branch check: extreme fraction of the pulled patch on the + side"),
+    "pulled_extreme_fraction_minus": ("1", "branch check: extreme fraction of the pulled patch on the - side"),
+    "pulled_gap_plus_um": ("um", "branch check: gap of the pulled patch on the + side"),
+    "pulled_gap_minus_um": ("um", "branch check: gap of the pulled patch on the - side"),
+    "dF_dalpha13_work_muR0sq": ("mu R0^2", "dF/dalpha13 from the work of the pull"),
+    "F2_data_muR0sq": ("mu R0^2", "F2 data point of the state (its phi = pi/2 energy over the phi = 0 curve; NaN: not fitted)"),
+    "dF2_dalpha13_data_muR0sq": ("mu R0^2", "dF2/dalpha13 data point"),
+    "hold_mirror_pN": ("pN", "holding force of the mirror constraint"),
+    "hold_tracers_pN": ("pN", "holding force of the phase tracers"), "hold_axis_pN": ("pN", "holding force on the axis"),
+    "f2_direct": ("1", "f2 of the ellipsoid with the state's L1, L2, L3"),
+    "f3_direct": ("1", "f3 of the ellipsoid with the state's L1, L2, L3"),
+}
+
 #: (enclosing group, key) → (unit, long name): what a key means inside that group, where it
 #: differs from its meaning elsewhere (:func:`describe` looks at the nearest group first)
 _CAP = ("1", "cap on alpha13 of the coefficient set: the model stops a state beyond it")
@@ -253,6 +291,7 @@ CONTEXT_QUANTITIES: dict[tuple[str, str], tuple[str, str | None]] = {
     ("fits", "coefficients"): ("", "polynomial coefficients, lowest power first (unit of the fit)"),
     ("fits", "covariance"): ("", "covariance of the coefficients (unit of the fit, squared)"),
     ("mesh", "r0"): ("um", "rest length of each bond"),
+    **{("equilibria", k): v for k, v in _EQUILIBRIA.items()},
 }
 
 #: the model's own units (not SI; :func:`file_units`)

@@ -1,6 +1,6 @@
 """The potentials (calibration) file: one HDF5 file per calibration (architecture "Files").
 
-Layout (schema ``rbcshear.potentials``, version 1):
+Layout (schema ``rbcshear.potentials``, version 3; versions 1 and 2 are still read):
 
     /                 attrs: schema, schema_version, payload_sha256, alpha13_max
     /fits/<name>      name in F1, F2, alpha12, f2, f3; datasets powers (int), coefficients,
@@ -13,8 +13,12 @@ Layout (schema ``rbcshear.potentials``, version 1):
     /parameters       attrs: every material and protocol parameter (JSON values)
     /provenance       attrs: package_version, dependencies (JSON), created_utc, command, scene
 
-Every dataset is chunked with the Fletcher-32 checksum, and the root carries a SHA-256 of
-the fits and equilibria, so a corrupted or truncated file is refused, not misread.
+Every numeric dataset carries ``units`` (the spelling of the results files: a unit UDUNITS
+and pint both parse, ``1`` with ``model_unit = "mu R0^2"`` for the model's energy unit)
+and a ``long_name`` (version 3; the equilibria group's JSON ``units`` stays, in the
+calibration's words). Every dataset is chunked with the Fletcher-32 checksum, and the root
+carries a SHA-256 of the fits and equilibria, so a corrupted or truncated file is refused,
+not misread. The checksums cover the numbers and what steers them, not the labels.
 Writes go to a temporary file that replaces the target only when complete.
 """
 from __future__ import annotations
@@ -34,17 +38,19 @@ import numpy as np
 from pipeline import __version__
 from pipeline.calibration.polynomial import DEFAULT_POWERS, UNITS, PolynomialFit
 from pipeline.outputs import atomic_path
+from pipeline.quantities import canonical_unit, describe, file_units
 from pipeline.results import MAX_FILE_BYTES, HostileFile, checked_read, plain_children
 from reduced_model.coefficients import FUNCTION_NAMES, CoefficientSet
 
-__all__ = ["Calibration", "PotentialsFileError", "read_potentials", "write_potentials",
+__all__ = ["Calibration", "PotentialsFileError", "read_potentials", "write_potentials", "column_label",
            "coefficient_set_from_file", "default_provenance", "dependency_versions", "mesh_sha256",
            "DEFAULT_POWERS", "UNITS", "SCHEMA", "SCHEMA_VERSION", "READABLE_VERSIONS"]
 
 SCHEMA = "rbcshear.potentials"
-SCHEMA_VERSION = 2
-#: versions this reader reads (1: the fits and equilibria under the checksum; 2: every steering byte)
-READABLE_VERSIONS = (1, 2)
+SCHEMA_VERSION = 3
+#: versions this reader reads (1: the fits and equilibria under the checksum; 2: every steering
+#: byte; 3: a ``units`` and ``long_name`` on every numeric dataset, the spelling of the results files)
+READABLE_VERSIONS = (1, 2, 3)
 FAMILIES = ("phi0", "phi90")
 
 
@@ -142,7 +148,39 @@ def default_provenance(command: str = "", scene: str = "") -> dict:
             "command": command, "scene": scene}
 
 
-def _dataset(group, name, data):
+#: equilibrium columns whose COLUMN_UNITS entry is a description of codes, not a unit
+_CODED = ("mode", "path", "thin_axis")
+
+
+def column_label(key: str, unit_word: str | None, family: str = "") -> tuple[str, str | None, str | None]:
+    """(``units``, ``model_unit``, ``long_name``) of an equilibrium column from its word in
+    :data:`~pipeline.calibration.options.COLUMN_UNITS` (``mu*R0^2`` → ``1`` and
+    ``mu R0^2``; a description of codes → ``1`` and that description) and the vocabulary."""
+    unit_word = str(unit_word or describe(key, ("equilibria", family))[0] or "1")
+    long_name = describe(key, ("equilibria", family))[1]
+    if unit_word.startswith("1 (") and unit_word.endswith(")"):      # a ratio, said what of
+        return "1", None, unit_word[3:-1]
+    if key in _CODED or canonical_unit(unit_word) not in _KNOWN_UNITS:
+        return "1", None, (long_name or key.replace("_", " ")) + (f" ({unit_word})" if unit_word != "1" else "")
+    units, model_unit = file_units(unit_word)
+    return units, model_unit, long_name
+
+
+_KNOWN_UNITS = {"1", "um", "pN", "J", "pN um", "degree", "rad", "mu R0^2", "(mu R0^2)^2", "um^2", "um^3",
+                "pN/um", "s"}
+
+
+def _label(ds, units: str, model_unit: str | None = None, long_name: str | None = None) -> None:
+    ds.attrs["units"] = units
+    if model_unit:
+        ds.attrs["model_unit"] = model_unit
+    if long_name:
+        ds.attrs["long_name"] = long_name
+
+
+def _dataset(group, name, data, label=None):
+    """A dataset (checksummed when it is an array) with its ``units``, ``model_unit`` and
+    ``long_name`` (``label``) when it holds numbers."""
     data = np.asarray(data)
     if data.dtype.kind in "OU":
         data = np.asarray(data, dtype="S")
@@ -151,7 +189,9 @@ def _dataset(group, name, data):
         kwargs = dict(chunks=True if data.ndim else None, fletcher32=data.ndim > 0)
     if data.ndim == 0:
         kwargs = {}
-    group.create_dataset(name, data=data, **kwargs)
+    ds = group.create_dataset(name, data=data, **kwargs)
+    if label is not None and data.dtype.kind in "iuf":
+        _label(ds, *label)
 
 
 def write_potentials(path, calibration: Calibration) -> Path:
@@ -169,9 +209,14 @@ def write_potentials(path, calibration: Calibration) -> Path:
             g = fh.create_group("fits")
             for name, fit in calibration.fits.items():
                 fg = g.create_group(name)
-                _dataset(fg, "powers", np.asarray(fit.powers, dtype=np.int64))
-                _dataset(fg, "coefficients", np.asarray(fit.coefficients, dtype=np.float64))
-                _dataset(fg, "covariance", np.asarray(fit.covariance, dtype=np.float64))
+                unit = canonical_unit(fit.units)
+                square = "1" if unit == "1" else f"({unit})^2"
+                _dataset(fg, "powers", np.asarray(fit.powers, dtype=np.int64),
+                         ("1", None, f"powers of alpha13 of the terms of {name}"))
+                _dataset(fg, "coefficients", np.asarray(fit.coefficients, dtype=np.float64),
+                         (*file_units(unit), f"coefficients of {name} (alpha13 dimensionless), lowest power first"))
+                _dataset(fg, "covariance", np.asarray(fit.covariance, dtype=np.float64),
+                         (*file_units(square), f"covariance of the coefficients of {name}"))
                 fg.attrs["units"] = fit.units
                 fg.attrs["basis"] = "monomials alpha13**power, coefficients lowest power first"
                 fg.attrs["alpha13_range"] = np.asarray(fit.x_range, dtype=np.float64)
@@ -186,14 +231,18 @@ def write_potentials(path, calibration: Calibration) -> Path:
             eg = fh.create_group("equilibria")
             for fam, table in calibration.equilibria.items():
                 tg = eg.create_group(fam)
+                words = calibration.equilibria_units.get(fam, {})
                 for key, arr in table.items():
-                    _dataset(tg, key, arr)
+                    _dataset(tg, key, arr, column_label(key, words.get(key), fam))
                 tg.attrs["units"] = json.dumps(calibration.equilibria_units.get(fam, {}))
             if calibration.mesh is not None:
                 mg = fh.create_group("mesh")
+                labels = {"vertices": ("um", None, "mesh vertex positions"),
+                          "faces": ("1", None, "vertex indices of each triangle"),
+                          "r0": ("um", None, "rest length of each bond")}
                 for key in ("vertices", "faces", "r0"):
                     if key in calibration.mesh and calibration.mesh[key] is not None:
-                        _dataset(mg, key, calibration.mesh[key])
+                        _dataset(mg, key, calibration.mesh[key], labels[key])
                 mg.attrs["sha256"] = mesh_sha256(calibration.mesh["vertices"], calibration.mesh["faces"],
                                                  calibration.mesh.get("r0"))
                 mg.attrs["generator"] = json.dumps(calibration.mesh.get("generator", {}))
