@@ -1,7 +1,9 @@
 """The calibration family file (architecture "Files": one HDF5 file, a full calibration per
 node, each with its provenance, and the interpolation error measured).
 
-Layout (schema ``rbcshear.family``, version 1; every numeric dataset has ``units``):
+Layout (schema ``rbcshear.family``, version 2; every numeric dataset has ``units``, in the
+results files' spelling with ``model_unit`` for ``mu R0^2``, and a ``long_name``; version 1
+is still read, and :func:`relabel_family` rewrites one's labels without its numbers):
 
     /                   attrs: schema, schema_version, payload_sha256, created_utc,
                         package_version, command, preset, n_vertices (JSON), mapping
@@ -42,16 +44,45 @@ from pipeline.calibration import family_interp as FI
 from pipeline.calibration.family import judged
 from pipeline.calibration.polynomial import PolynomialFit
 from pipeline.outputs import atomic_path
+from pipeline.quantities import canonical_unit, file_units
 
-__all__ = ["SCHEMA", "SCHEMA_VERSION", "FamilyFileError", "FamilyData", "write_family", "read_family",
+__all__ = ["SCHEMA", "SCHEMA_VERSION", "FamilyFileError", "FamilyData", "write_family", "read_family", "relabel_family",
            "family_payload_sha256"]
 
 SCHEMA = "rbcshear.family"
-SCHEMA_VERSION = 1
+#: 2: the results files' unit spelling (``1`` with ``model_unit = "mu R0^2"``, ``pN um``) and
+#: a long_name on every numeric dataset; version 1 is still read
+SCHEMA_VERSION = 2
 _NODE_UNITS = dict(kappa_star="1", stress_free_volume="1", reduced_volume="1", shear_modulus="pN/um",
-                   bending_rigidity="pN*um", volume="um^3", status="1", barrier_muR0sq="mu*R0^2",
-                   barrier_alpha13="1", free_branch_barrier_muR0sq="mu*R0^2", seconds="s")
-_FUNCTION_UNITS = dict(F1="mu*R0^2", F2="mu*R0^2", alpha12="1", f2="1", f3="1")
+                   bending_rigidity="pN um", volume="um^3", status="1", barrier_muR0sq="mu R0^2",
+                   barrier_alpha13="1", free_branch_barrier_muR0sq="mu R0^2", seconds="s")
+_NODE_NAMES = dict(kappa_star="reduced bending rigidity kappa* = kappa/(mu R0^2) of the node",
+                   stress_free_volume="reduced volume of the stress-free spheroid (NaN: the relaxed disc)",
+                   reduced_volume="reduced volume V* = V/(4 pi R0^3/3) of the node",
+                   shear_modulus="shear modulus mu of the node", bending_rigidity="bending rigidity kappa of the node",
+                   volume="cell volume V of the node", status="0 the node calibrated, 1 it failed (reasons)",
+                   barrier_muR0sq="energy barrier: F of the symmetric branch's zero-force quarter-turn state",
+                   barrier_alpha13="alpha13 of the symmetric branch's zero-force quarter-turn state",
+                   free_branch_barrier_muR0sq="energy barrier of the free branch's zero-force state",
+                   seconds="wall-clock time of the node's calibration")
+_FUNCTION_UNITS = dict(F1="mu R0^2", F2="mu R0^2", alpha12="1", f2="1", f3="1")
+
+
+def _long_name_of(path: str) -> str:
+    """The long name of a family file's numeric dataset from its path (a version-1 file
+    left some without one)."""
+    parts = path.strip("/").split("/")
+    leaf = parts[-1]
+    if parts[0] == "nodes" and len(parts) == 2:
+        return _NODE_NAMES.get(leaf, leaf.replace("_", " "))
+    if "fits" in parts:
+        fit = parts[-2]
+        return {"powers": f"powers of alpha13 of the terms of {fit}",
+                "coefficients": f"coefficients of {fit} (alpha13 dimensionless), lowest power first",
+                "covariance": f"covariance of the coefficients of {fit}"}.get(leaf, leaf)
+    if parts[0] == "interpolation" and leaf == "alpha13":
+        return f"alpha13 grid of the {parts[1]} curves"
+    return leaf.replace("_", " ")
 
 
 class FamilyFileError(ValueError):
@@ -157,12 +188,46 @@ def interpolation_tables(fits, good, table):
     return out, levels
 
 
+def _label(d, unit: str, long_name: str = "") -> None:
+    """A numeric dataset's ``units`` (the results files' spelling), ``model_unit`` (for
+    ``mu R0^2``) and ``long_name``."""
+    units, model_unit = file_units(unit)
+    d.attrs["units"] = units
+    if model_unit:
+        d.attrs["model_unit"] = model_unit
+    elif "model_unit" in d.attrs:
+        del d.attrs["model_unit"]
+    d.attrs["long_name"] = long_name or _long_name_of(d.name)
+
+
 def _ds(group, name, data, units, long_name=""):
     d = group.create_dataset(name, data=np.asarray(data))
-    d.attrs["units"] = units
-    if long_name:
-        d.attrs["long_name"] = long_name
+    _label(d, units, long_name)
     return d
+
+
+def relabel_family(path) -> Path:
+    """Rewrite a family file of version 1 in the labels of version :data:`SCHEMA_VERSION`
+    (units spelled as the results files spell them, ``model_unit``, a ``long_name`` on every
+    numeric dataset) without touching a number: every dataset's bytes stay, the checksum is
+    recomputed over the new labels. Atomic; a file that does not read is refused first."""
+    path = Path(path)
+    read_family(path)                   # schema, version and checksum checked before the rewrite
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(path.read_bytes())
+        with h5py.File(tmp, "r+") as fh:
+            names = []
+            fh.visit(names.append)
+            for name in names:
+                d = fh[name]
+                if isinstance(d, h5py.Dataset) and d.dtype.kind in "fiu":
+                    unit = str(d.attrs["units"])
+                    unit = "mu R0^2; 1" if unit == "mu*R0^2, 1" else unit
+                    long_name = d.attrs.get("long_name", "")
+                    _label(d, unit, long_name if isinstance(long_name, str) else long_name.decode())
+            fh.attrs["schema_version"] = SCHEMA_VERSION
+            fh.attrs["payload_sha256"] = family_payload_sha256(fh)
+    return path
 
 
 def _write_fits(g, fits):
@@ -170,7 +235,8 @@ def _write_fits(g, fits):
         fg = g.create_group(name)
         _ds(fg, "powers", np.asarray(fit.powers, dtype=np.int64), "1")
         _ds(fg, "coefficients", np.asarray(fit.coefficients, dtype=np.float64), fit.units)
-        _ds(fg, "covariance", np.asarray(fit.covariance, dtype=np.float64), f"({fit.units})^2")
+        unit = canonical_unit(fit.units)
+        _ds(fg, "covariance", np.asarray(fit.covariance, dtype=np.float64), "1" if unit == "1" else f"({unit})^2")
         fg.attrs["units"] = fit.units
         fg.attrs["alpha13_range"] = np.asarray(fit.x_range, dtype=np.float64)
         fg.attrs["rms_residual"] = float(fit.rms_residual)
@@ -223,8 +289,8 @@ def _write_interpolation(ig, interp):
         g = ig.create_group(name)
         unit = _FUNCTION_UNITS.get(name, "1")
         if name == "barrier":
-            _ds(g, "values", t["values"], "mu*R0^2, 1", "columns: barrier energy (mu R0^2), its alpha13 (1)")
-            _ds(g, "loo_values", t["loo_values"], "mu*R0^2, 1", "leave-one-node-out predictions of values")
+            _ds(g, "values", t["values"], "mu R0^2; 1", "columns: barrier energy (mu R0^2), its alpha13 (1)")
+            _ds(g, "loo_values", t["loo_values"], "mu R0^2; 1", "leave-one-node-out predictions of values")
             continue
         g.attrs["common_range"] = np.asarray(t["common_range"], dtype=np.float64)
         if t.get("empty"):
@@ -307,7 +373,7 @@ def read_family(path) -> FamilyData:
             _fail(path, f"its schema is {schema!r}, not {SCHEMA!r}")
         version = fh.attrs.get("schema_version")
         if not isinstance(version, (int, np.integer)) or not 0 < int(version) <= SCHEMA_VERSION:
-            _fail(path, f"schema_version {version!r}; this rbcshear reads version {SCHEMA_VERSION}")
+            _fail(path, f"schema_version {version!r}; this rbcshear reads versions 1-{SCHEMA_VERSION}")
         if fh.attrs.get("payload_sha256") != family_payload_sha256(fh):
             _fail(path, "its content does not match its checksum (corrupted or edited)")
         names = []
