@@ -10,6 +10,8 @@ holds, flat over the grid (C order):
     point_crc  uint32 (n,): CRC-32 of each stored point's values, checked on resume (a point
                whose values were altered or damaged is recomputed, never resumed)
     coords/<axis>   the grid values of each axis
+    (every numeric dataset with ``units``, ``model_unit`` where it is in a model unit, and a
+    ``long_name``: the vocabulary of the results files, :mod:`pipeline.quantities`)
     <field>    every array of :class:`reduced_model.sweep_results.SweepResult` (regime, ratio_p,
                ratio_q, f_theta, ..., y_final (n, 3), status, shear_rate) and
                swinging/<key>, preallocated with the "not computed" fill values
@@ -41,6 +43,7 @@ import h5py
 import numpy as np
 
 from pipeline.outputs import atomic_path
+from pipeline.quantities import describe, file_units
 from pipeline.sweeps.executors import LocalExecutor
 from reduced_model import steps as _steps
 from reduced_model.adaptive import DEFAULT_COARSE_POINTS, AdaptivePlan
@@ -102,6 +105,19 @@ def _not_a_link(path: Path) -> Path:
 
 class SweepFileBusy(RuntimeError):
     """The sweep file is held by another process (it is never restarted then)."""
+
+
+def _labelled(ds, unit: str, long_name: str | None) -> None:
+    """A numeric dataset's ``units``, ``model_unit`` and ``long_name`` (the results files'
+    vocabulary, :mod:`pipeline.quantities`)."""
+    if ds.dtype.kind not in "iuf" or not unit:      # (a gap of the vocabulary: a test finds it)
+        return
+    units, model_unit = file_units(unit)
+    ds.attrs["units"] = units
+    if model_unit:
+        ds.attrs["model_unit"] = model_unit
+    if long_name:
+        ds.attrs["long_name"] = long_name
 
 
 class SweepStore:
@@ -173,13 +189,16 @@ class SweepStore:
                 fh.attrs["key"] = self.key
                 fh.attrs["shape"] = json.dumps(list(self.shape))
                 fh.attrs["created_utc"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
-                fh.create_dataset("done", data=np.zeros(self.n, dtype=np.uint8))
-                fh.create_dataset("point_crc", data=np.zeros(self.n, dtype=np.uint32))
+                _labelled(fh.create_dataset("done", data=np.zeros(self.n, dtype=np.uint8)),
+                          "1", "1 where the point is finished and stored")
+                _labelled(fh.create_dataset("point_crc", data=np.zeros(self.n, dtype=np.uint32)),
+                          "1", "CRC-32 of the point's stored values")
                 cg = fh.create_group("coords")
                 for k, v in self.coords.items():
-                    cg.create_dataset(k, data=v)
+                    _labelled(cg.create_dataset(k, data=v), *describe(k, ("coords",)))
                 for name, arr in _fields(_empty(self.n)):
-                    fh.create_dataset(name, data=arr)
+                    *groups, leaf = name.split("/")
+                    _labelled(fh.create_dataset(name, data=arr), *describe(leaf, groups))
 
     # -- reading
     def done_mask(self) -> np.ndarray:
