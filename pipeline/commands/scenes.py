@@ -196,7 +196,7 @@ def print_cache_list(result) -> None:
 
 
 #: the stage names a plan gives (pipeline.scenes.build_stages), and so the names entries carry
-STAGE_NAMES = ("calibration", "comparison", "family", "flow_checks", "flow_mesh", "flow_reduced", "ks_closed_form", "lock_window", "outputs", "population",
+STAGE_NAMES = ("band_calibrated", "band_fixed_fits", "calibration", "comparison", "family", "flow_checks", "flow_mesh", "flow_reduced", "ks_closed_form", "lock_window", "outputs", "population",
                "population_calibrated", "population_fixed_fits", "potentials",
                "return_map", "sensitivity", "snapshot", "sweep", "sweep_calibrated", "sweep_down", "sweep_fixed_fits",
                "sweep_up", "tank_treading", "tank_treading_calibrated", "tank_treading_fixed_fits",

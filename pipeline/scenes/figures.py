@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.calibration.comparison import finite_or_none as _finite
-from pipeline.results import coefficient_set_from_tree, coefficient_set_tree
+from pipeline.results import coefficient_set_tree
 from pipeline.scenes.figure_style import regime_scatter, save_scene_figure, theta_fraction, wrap_angle
+from pipeline.scenes.figures_comparison import fig_coefficients, fig_comparison_curves
 from pipeline.scenes.figures_experiments import fig_population, fig_tank_treading, fig_thresholds
 from pipeline.scenes.figures_flow import FLOW_FIGURES
 from pipeline.scenes.figures_paper import fig_effective_force, fig_phase_lag_scene
@@ -116,100 +116,6 @@ def _fig_return_map(ctx, folder, written):
     save_scene_figure(ctx, fig, folder, "return_map", written)
 
 
-def _coefficient_curves(cs_trees: dict, a: np.ndarray) -> dict:
-    return {label: {n: f(a) for n, f in coefficient_set_from_tree(t).functions().items()}
-            for label, t in cs_trees.items()}
-
-
-#: the mesh data each coefficient function is fitted to: (family, column)
-_MESH_DATA = {"F1": ("phi0", "energy_muR0sq"), "F2": ("phi90", "F2_data_muR0sq"), "alpha12": ("phi0", "alpha12"),
-              "f2": ("phi0", "f2_direct"), "f3": ("phi0", "f3_direct")}
-_SET_WORDS = {"calibrated": "calibrated", "fixed_fits": "fixed fits"}
-
-
-def _fig_coefficients(ctx, folder, written, cs_trees: dict, fits=None, equilibria=None):
-    """The five coefficient functions of each set. A calibrated function is drawn only over
-    the α13 range where it holds (within its tolerance of its data; the ends dotted), the
-    mesh states it was fitted to filled and the others open, so the data beyond a fit's
-    range stay visible; the fixed fits (spec 1.3) over the whole axis, dashed."""
-    a = np.linspace(-0.2, 0.6, 401)
-    curves = _coefficient_curves(cs_trees, a)
-    fig, axes = new_figure(1, 5, figsize=(17, 3.9))
-    titles = {"F1": r"$F_1^*$ ($\mu R_0^2$)", "F2": r"$F_2^*$ ($\mu R_0^2$)",
-              "alpha12": r"$\alpha_{12}$ (1)", "f2": r"$f_2$ (1)", "f3": r"$f_3$ (1)"}
-    for ax, n in zip(axes, ("F1", "F2", "alpha12", "f2", "f3")):
-        for i, (label, fns) in enumerate(curves.items()):
-            fit = (fits or {}).get(n) if label != "fixed_fits" else None
-            rng = fit["alpha13_range"] if fit else (None if label == "fixed_fits"
-                                                    else cs_trees[label].get("alpha13_range"))
-            inside = np.ones_like(a, dtype=bool) if not rng else (a >= rng[0]) & (a <= rng[1])
-            y = np.where(inside, fns[n], np.nan)
-            ax.plot(a, y, "-" if label != "fixed_fits" else "--", color=f"C{i}",
-                    label=_SET_WORDS.get(label, label) + (" (where it holds)" if rng else ""))
-            for edge in rng or ():
-                ax.axvline(edge, color=f"C{i}", lw=0.6, ls=":")
-        _mesh_points(ax, n, equilibria)
-        ax.set_title(titles[n], fontsize=9)
-        ax.set_xlabel(r"$\alpha_{13}$ (1)")
-        ax.grid(alpha=0.3)
-    handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=7, frameon=False)
-    fig.suptitle("coefficient functions; a calibrated function is drawn where it holds (dotted: its ends); "
-                 "points: the mesh states (filled: fitted, open: not)", fontsize=9)
-    fig.tight_layout(rect=(0, 0.08, 1, 1))
-    save_scene_figure(ctx, fig, folder, "coefficients", written)
-
-
-def _mesh_points(ax, name: str, equilibria) -> None:
-    fam, column = _MESH_DATA[name]
-    d = (equilibria or {}).get(fam, {})
-    if "alpha13" not in d or column not in d:
-        return
-    x, y = np.asarray(d["alpha13"], dtype=float), np.asarray(d[column], dtype=float)
-    used = np.asarray(d.get("fitted", np.ones_like(x)), dtype=bool)
-    ok = np.isfinite(x) & np.isfinite(y)
-    what = "F(a, π/2) − F(a, 0)" if name == "F2" else f"mesh ({'φ = 0' if fam == 'phi0' else 'φ = π/2'})"
-    ax.plot(x[ok & used], y[ok & used], "k.", ms=4, label=what)
-    ax.plot(x[ok & ~used], y[ok & ~used], "o", mfc="none", mec="0.5", ms=3, label="mesh, not fitted")
-    if name == "F2":
-        ax.legend(fontsize=6)
-
-
-def _fig_comparison_curves(ctx, folder, written):
-    sweeps = {n.replace("sweep_", ""): t for n, t in ctx.results.items() if n.startswith("sweep_")}
-    if not sweeps:
-        return
-    res = ctx.results["comparison"]["result"]
-    fig, axes = new_figure(1, 2, figsize=(12, 4))
-    for i, (label, t) in enumerate(sweeps.items()):
-        g = np.asarray(t["coords"]["shear_rate"], dtype=float)
-        color = f"C{i}"
-        axes[0].plot(g, t["f_theta"], "-", color=color, label=rf"$f_\theta$ {label}")
-        axes[0].plot(g, t["f_phi"], "--", color=color, label=rf"$f_\phi$ {label}")
-        tt = regime_labels(t).ravel() == "TT"
-        axes[1].plot(g[tt], np.asarray(t["swinging"]["theta_amplitude"]).ravel()[tt], "-", color=color,
-                     label=rf"$\theta$ p-p {label}")
-        axes[1].plot(g[tt], np.asarray(t["swinging"]["alpha13_amplitude"]).ravel()[tt], "--",
-                     color=color, label=rf"$\alpha_{{13}}$ p-p {label}")
-        e = res.get(label, {})
-        for k, ls in (("shear_rate_tb", ":"), ("shear_rate_tt", "-.")):
-            v = _finite(e.get(k))
-            if v:
-                for ax in axes:
-                    ax.axvline(v, color=color, lw=0.8, ls=ls)
-    for ax in axes:
-        ax.set_xscale("log")
-        ax.set_xlabel(r"$\dot\gamma^*$")
-        ax.legend(fontsize=7)
-    axes[1].set_yscale("log")
-    axes[0].set_ylabel("half-turns (changes of $\\pi$) per unit $\\dot\\gamma t$")
-    axes[1].set_ylabel("peak-to-peak amplitude")
-    axes[0].set_title("frequencies (dotted: γ̇*_tb, dash-dot: γ̇*_tt)", fontsize=9)
-    axes[1].set_title("swinging in tank-treading", fontsize=9)
-    fig.tight_layout()
-    save_scene_figure(ctx, fig, folder, "frequencies", written)
-
-
 def _fig_transitions(ctx, folder, written):
     t = ctx.results["transitions"]
     if len(np.atleast_1d(t["eta_in"])) < 2:
@@ -306,16 +212,16 @@ def draw_figures(ctx, folder: Path, written: list) -> None:
         _fig_return_map(ctx, folder, written)
     elif c == "calibration":
         t = r["calibration"]
-        _fig_coefficients(ctx, folder, written, {"calibrated": t["coefficient_set"],
+        fig_coefficients(ctx, folder, written, {"calibrated": t["coefficient_set"],
                                                  "fixed_fits": _fixed_fits_tree()},
                           fits=t.get("fits"), equilibria=t.get("equilibria"))
     elif c == "calibration_sensitivity":
         _fig_sensitivity(ctx, folder, written, r["sensitivity"])
     elif c == "comparison":
         source = r.get("potentials") or r.get("calibration") or {}
-        _fig_coefficients(ctx, folder, written, r["comparison"]["coefficients"], fits=source.get("fits"),
+        fig_coefficients(ctx, folder, written, r["comparison"]["coefficients"], fits=source.get("fits"),
                           equilibria=source.get("equilibria"))
-        _fig_comparison_curves(ctx, folder, written)
+        fig_comparison_curves(ctx, folder, written)
     elif c == "thresholds":
         fig_thresholds(ctx, folder, written)
     elif c == "tank_treading":

@@ -63,6 +63,7 @@ CODE_MODULES = {
     "trajectory": _CORE + _PIPE,
     "sweep": _CORE + (*_SWEEPS, "pipeline.sweeps.store",
                       "pipeline.sweeps.executors") + _PIPE,
+    "band_sweep": _CORE + (*_SWEEPS, "pipeline.scenes.band") + _PIPE,
     "ks_closed_form": ("reduced_model.keller_skalak", "reduced_model.shape_factors",
                        "reduced_model.ellipsoid_surface", "reduced_model.axes", "reduced_model.elliptic") + _PIPE,
     "transitions": _CORE + (*_SEARCHES, *_SWEEPS) + _PIPE,
@@ -82,7 +83,8 @@ CODE_MODULES = {
     "outputs": ("pipeline.scenes.report", "pipeline.scenes.report_paper", "pipeline.scenes.figures",
                 "pipeline.scenes.figure_style", "pipeline.scenes.figures_paper",
                 "pipeline.scenes.figures_sweeps", "pipeline.scenes.figures_experiments", "pipeline.scenes.output_folder",
-                "pipeline.scenes.figures_flow", "pipeline.scenes.flow_scenes",
+                "pipeline.scenes.figures_flow", "pipeline.scenes.flow_scenes", "pipeline.scenes.band",
+                "pipeline.scenes.figures_comparison",
                 "pipeline.outputs") + _PIPE,
 }
 
@@ -348,17 +350,28 @@ def _comparison_stages(scene: Scene, coeff_inputs: list, coeff: str) -> list:
                          f"γ̇*_tb, γ̇*_tt, TT frequency and swinging amplitude at γ̇* = "
                          f"{', '.join(f'{g:g}' for g in t['shear_rates'])} for the "
                          f"{coeff} set and the fixed fits (deformable model)",
-                         {"model": m.key_params(), "task": t, "accuracy": acc["accuracy"],
-                          "map": acc["map"], "extensions": acc["extensions"]},
+                         {"model": m.key_params(), "task": {k: v for k, v in t.items() if k != "band_points"},
+                          "accuracy": acc["accuracy"], "map": acc["map"], "extensions": acc["extensions"]},
                          list(coeff_inputs)))
     if scene.axes:
         for label in ("calibrated", "fixed_fits"):
+            words = "calibrated" if label == "calibrated" else "fixed-fit"
+            params = dict(sweep_stage_params(scene, scene.axes, None), set=label)
             out.append(StageSpec(f"sweep_{label}", "sweep",
                                  f"frequency curve over {_grid_text(scene.axes)} with the "
-                                 f"{'calibrated' if label == 'calibrated' else 'fixed-fit'} "
-                                 f"coefficients (for the figures)",
-                                 dict(sweep_stage_params(scene, scene.axes, None), set=label),
-                                 list(coeff_inputs) if label == "calibrated" else []))
+                                 f"{words} coefficients (for the figures)",
+                                 params, list(coeff_inputs) if label == "calibrated" else []))
+            n = t["band_points"]
+            if n > 0:
+                # after the transitions are known: points inside the intermittent band and
+                # just around it, which a regular grid steps over
+                out.append(StageSpec(f"band_{label}", "band_sweep",
+                                     f"{n} more γ̇* in and around the intermittent band [γ̇*_tb, γ̇*_tt] "
+                                     f"of the {words} coefficients, placed once the comparison has found "
+                                     f"them (for the figures)",
+                                     {k: params[k] for k in ("model", "accuracy", "extensions", "set")}
+                                     | {"points": n},
+                                     ["comparison"] + (list(coeff_inputs) if label == "calibrated" else [])))
     return out
 
 

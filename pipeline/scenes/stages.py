@@ -22,6 +22,7 @@ from pipeline.calibration.potentials_file import default_provenance, read_potent
 from pipeline.concurrency import run_jobs
 from pipeline.progress import progress_bar, progress_enabled
 from pipeline.results import coefficient_set_tree, to_tree
+from pipeline.scenes.band import run_band
 from pipeline.scenes.context import Context
 from pipeline.scenes.family_scene import run_family
 from pipeline.scenes.flow_scenes import FLOW_RUNNERS
@@ -447,7 +448,8 @@ RUNNERS = {"potentials": _run_potentials, "calibration": _run_calibration, "fami
            "trajectory": _run_trajectory, "sweep": _run_sweep,
            "ks_closed_form": _run_ks_closed_form, "transitions": _run_transitions,
            "lock_window": _run_lock_window, "return_map": _run_return_map,
-           "comparison": _run_comparison, "outputs": _run_outputs, **EXPERIMENT_RUNNERS, **PAPER_RUNNERS,
+           "comparison": _run_comparison, "outputs": _run_outputs,
+           "band_sweep": lambda ctx, stage: run_band(ctx, stage, sweep_tree), **EXPERIMENT_RUNNERS, **PAPER_RUNNERS,
            **FLOW_RUNNERS}
 
 

@@ -153,16 +153,23 @@ def _calibration_sensitivity_task(c: Checker, t: dict, p: str, model: ModelSpec,
             "potential": c.string(t, "potential", p, "F0", choices=("F0", "Fa"))}
 
 
+#: the default number of γ̇* a comparison adds in and around its intermittent band
+#: (``[comparison] band_points``; :mod:`pipeline.scenes.band`)
+DEFAULT_BAND_POINTS = 12
+
+
 def _comparison_task(c: Checker, t: dict, p: str, model: ModelSpec, axes: list, accuracy: dict) -> dict:
     """``[comparison]`` with its defaults."""
-    c.keys(t, p, ("shear_rates", "tol"))
+    c.keys(t, p, ("shear_rates", "tol", "band_points"))
     for a in axes:
         if a.parameter != "shear_rate":
             c.fail(f"sweep.{a.name}.parameter", "the comparison's curves run over shear_rate only")
     if len(axes) > 1:
         c.fail("sweep.y", "the comparison takes at most one sweep axis (shear_rate)")
     return {"shear_rates": c.numbers(t, "shear_rates", p, [0.05, 0.1, 0.3, 1.0], gt=0.0),
-            "tol": c.number(t, "tol", p, accuracy["transition_tol"], gt=0.0)}
+            "tol": c.number(t, "tol", p, accuracy["transition_tol"], gt=0.0),
+            # γ̇* added in and around [γ̇*_tb, γ̇*_tt] once they are known (0: none)
+            "band_points": c.integer(t, "band_points", p, DEFAULT_BAND_POINTS, ge=0, le=200)}
 
 
 def _effective_force_task(c: Checker, t: dict, p: str, model: ModelSpec, axes: list, accuracy: dict) -> dict:
@@ -302,4 +309,4 @@ _EXPERIMENT_TASKS = {"thresholds": _thresholds_task, "tank_treading": _tank_trea
                      "population": _population_task}
 
 
-__all__ = ["parse_task", "DEFAULT_OUTER_VISCOSITIES"]
+__all__ = ["parse_task", "DEFAULT_OUTER_VISCOSITIES", "DEFAULT_BAND_POINTS"]

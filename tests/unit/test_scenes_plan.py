@@ -31,8 +31,8 @@ EXPECTED = {
     "hysteresis_Fa": ("fixed", "none", ["sweep_up", "sweep_down", "outputs"]),
     "ks_regime_map": ("ks", "none", ["ks_closed_form", "outputs"]),
     "lock_window_1to1": ("fixed", "none", ["lock_window", "sweep", "outputs"]),
-    "main": ("deformable", "shipped", ["potentials", "comparison", "sweep_calibrated",
-                                       "sweep_fixed_fits", "outputs"]),
+    "main": ("deformable", "shipped", ["potentials", "comparison", "sweep_calibrated", "band_calibrated",
+                                       "sweep_fixed_fits", "band_fixed_fits", "outputs"]),
     "physical_units": ("deformable", "fixed_fits", ["trajectory", "outputs"]),
     "regime_map_aspect": ("fixed", "none", ["sweep", "outputs"]),
     "regime_map_viscosity": ("fixed", "none", ["sweep", "outputs"]),
@@ -161,7 +161,8 @@ def test_force_marks_dependents(tmp_path):
     scene = load_scene(next(p for p in bundled_scenes() if p.stem == "main"))
     plan = make_plan(scene, Cache(tmp_path), force=("comparison",))
     forced = {s.name for s in plan.stages if s.forced}
-    assert forced == {"comparison", "outputs"}
+    # the band stages place their points from the comparison's transitions
+    assert forced == {"comparison", "band_calibrated", "band_fixed_fits", "outputs"}
 
 
 # --- command line ---------------------------------------------------------------------
