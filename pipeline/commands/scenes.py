@@ -6,6 +6,10 @@
   with cached and why) and does nothing else; ``--force STAGE`` recomputes that stage and
   what depends on it (repeatable); ``--all`` runs every bundled scene (the calibration
   only with ``--include-calibration``); ``--resolution full`` uses the larger grids.
+- ``rbcshear plot RESULTS.h5 [--out DIR] [--formats png,pdf,svg] [--json]``: redraw the
+  figures of a scene from its results file (``NAME_results.h5``) without computing
+  anything (:func:`pipeline.scenes.replot.plot_results`); into the file's folder unless
+  ``--out`` is given, in the scene's formats unless ``--formats`` is.
 - ``rbcshear scenes [--json]``: the bundled scenes, one line each ({name, path, figure,
   summary}: ``figure`` the paper's figure the scene reproduces, "none" for a scene of the
   package's own).
@@ -19,6 +23,7 @@ import os
 import sys
 import time
 
+from pipeline.commands import CommaList
 from pipeline.commands.printing import print_json, print_table
 
 
@@ -152,6 +157,18 @@ def run_handler(args) -> dict | None:
                      scheduler=args.scheduler)
 
 
+def plot_handler(args) -> dict:
+    from pipeline.scenes.replot import plot_results
+    files = plot_results(args.results, out=args.out, formats=args.formats)
+    return {"results": _display_path(args.results), "outputs": [_display_path(f) for f in files]}
+
+
+def print_plot(result) -> None:
+    print(f"figures of {result['results']} (redrawn from the file, nothing computed):")
+    for f in result["outputs"]:
+        print(f"  {f}")
+
+
 def scenes_handler(args):
     from pipeline.scenes.scene import bundled_scenes, load_scene
     out = []
@@ -242,6 +259,15 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=run_handler, printer=print_run)
 
+    p = sub.add_parser("plot", help="redraw a scene's figures from its results file (nothing computed)",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("results", metavar="RESULTS.h5", help="a scene's results file (NAME_results.h5)")
+    p.add_argument("--out", default=None, metavar="DIR", help="folder of the figures (default: the file's)")
+    p.add_argument("--formats", action=CommaList, item=str, default=None, metavar="png,pdf,svg",
+                   help="figure formats (default: the scene's output.formats)")
+    p.add_argument("--json", action="store_true", help="print one JSON object {results, outputs}")
+    p.set_defaults(handler=plot_handler, printer=print_plot)
+
     p = sub.add_parser("scenes", help="list the bundled scenes")
     p.add_argument("--json", action="store_true", help="print a JSON list of {name, path, figure, summary}")
     p.set_defaults(handler=scenes_handler, printer=print_scenes)
@@ -261,6 +287,6 @@ def register(sub) -> None:
     q.set_defaults(handler=cache_clean_handler, printer=print_cache_clean)
 
 
-__all__ = ["run_scene", "print_run", "run_handler", "scenes_handler", "print_scenes",
+__all__ = ["run_scene", "print_run", "run_handler", "plot_handler", "print_plot", "scenes_handler", "print_scenes",
            "cache_list_handler", "print_cache_list", "cache_clean_handler",
            "print_cache_clean", "register", "STAGE_NAMES"]

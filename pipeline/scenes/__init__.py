@@ -15,6 +15,7 @@ The files follow the data flow of a scene:
     figures      the figures, drawn from the stages' results
     demo_figure  the figure of ``rbcshear demo`` (the command only parses, calls and prints)
     output_folder  the results HDF5, figures, exports and report of a scene
+    replot       the figures again from a results file (``rbcshear plot``), nothing computed
 
 Each module imports only those above it. The public names are exported here and imported
 on first use (:mod:`pipeline.exports`).
@@ -31,5 +32,6 @@ _EXPORTS = {
     "report": ("key_numbers", "report_text"),
     "figures": ("draw_figures",),
     "output_folder": ("write_outputs",),
+    "replot": ("plot_results", "scene_of_results"),
 }
 __all__, __getattr__ = lazy_exports(__name__, _EXPORTS)

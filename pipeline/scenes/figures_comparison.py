@@ -177,8 +177,8 @@ def _curve_words(label: str, name: str, construction) -> str:
 
 def fig_coefficients(ctx, folder, written, cs_trees: dict, fits=None, equilibria=None) -> None:
     """The five coefficient functions of each set. A calibrated function is drawn only over
-    the α13 range where it holds (its range, narrowed to the mesh states it meets within its
-    tolerance; dotted lines at its ends), the mesh states it was made from filled and the
+    the α13 range where it holds (a fit's range; the tangent construction's narrowed to the
+    mesh states it meets within its tolerance; dotted lines at the ends), the mesh states it was made from filled and the
     others open; F2's zero-force state (the anchor of its range, and of the tangent
     construction) is a star; the fixed fits (spec 1.3) over the whole axis, dashed."""
     a = np.linspace(-0.2, 0.6, 401)
@@ -193,19 +193,21 @@ def fig_coefficients(ctx, folder, written, cs_trees: dict, fits=None, equilibria
             color, fit = _SET_COLORS.get(label, "C2"), (fits or {}).get(n) if label != "fixed_fits" else None
             rng = None if label == "fixed_fits" else (fit["alpha13_range"] if fit
                                                       else cs_trees[label].get("alpha13_range"))
-            if fit:
+            if fit and n == "F2" and construction == "tangent":
+                # a construction is not fitted to its range's states: drawn only where it
+                # meets them (a fit's range already says where it holds)
                 rng = holds_range(fns[n], rng, data, fit.get("range_tolerance"))
                 if rng is None:
                     notes.append(f"{n}: meets none of its mesh states within its tolerance (not drawn)")
                     continue
             inside = np.ones_like(a, dtype=bool) if not rng else (a >= rng[0]) & (a <= rng[1])
             ax.plot(a, np.where(inside, fns[n](a), np.nan), "-" if label != "fixed_fits" else "--",
-                    color=color, label=_curve_words(label, n, construction))
+                    color=color, lw=1.6, zorder=3, label=_curve_words(label, n, construction))
             for edge in rng or ():
                 ax.axvline(edge, color=color, lw=0.6, ls=":")
         if data is not None:
             x, y, used = data
-            ax.plot(x[used], y[used], "k.", ms=4, label="mesh states used")
+            ax.plot(x[used], y[used], ".", color="0.2", ms=4, zorder=2, label="mesh states used")
             ax.plot(x[~used], y[~used], "o", mfc="none", mec="0.5", ms=3, label="mesh states not used")
         if n == "F2":
             _mark_anchor(ax, choice, sets.get("calibrated"), construction)

@@ -86,7 +86,11 @@ def write_outputs(ctx, folder: Path) -> list[str]:
     with atomic_path(target) as tmp:
         write_tree(tmp, {"scene": name, "summary": scene.summary, "compute": c,
                          "model": scene.model.kind, "rbcshear_version": __version__,
-                         "units": units_used(scene), "stages": results})
+                         "units": units_used(scene), "stages": results,
+                         # the scene as run, so that `rbcshear plot` redraws the figures from
+                         # this file alone (pipeline.scenes.replot)
+                         "scene_toml": scene.text, "scene_path": str(scene.path),
+                         "resolution": scene.resolution})
     written.append(target.name)
     target = folder / f"{name}_scene.toml"
     with atomic_path(target) as tmp:

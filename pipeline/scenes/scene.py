@@ -46,13 +46,16 @@ class Scene:
         return Path(self.output["folder"])
 
 
-def load_scene(path, resolution: str | None = None) -> Scene:
+def load_scene(path, resolution: str | None = None, text: str | None = None) -> Scene:
     """Read and validate a scene file; SceneError (ValueError) before any work.
 
-    resolution : override of ``sweep.resolution`` ("default" or "full")."""
+    resolution : override of ``sweep.resolution`` ("default" or "full").
+    text : the scene's TOML when it is not read from ``path`` (a results file keeps the
+    scene it was run from; ``path`` is then the file it came from, for the messages)."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        if text is None:
+            text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise SceneError(f"{path}: no such scene file") from None
     except (OSError, UnicodeDecodeError) as exc:
