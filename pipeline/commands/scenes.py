@@ -264,7 +264,7 @@ def register(sub) -> None:
     p.add_argument("results", metavar="RESULTS.h5", help="a scene's results file (NAME_results.h5)")
     p.add_argument("--out", default=None, metavar="DIR", help="folder of the figures (default: the file's)")
     p.add_argument("--formats", action=CommaList, item=str, default=None, metavar="png,pdf,svg",
-                   help="figure formats (default: the scene's output.formats)")
+                   help="figure formats, comma-separated (default: the scene's output.formats)")
     p.add_argument("--json", action="store_true", help="print one JSON object {results, outputs}")
     p.set_defaults(handler=plot_handler, printer=print_plot)
 
