@@ -22,8 +22,9 @@ _TT_LABELS = {"tank_treading_frequency": (r"$f/\dot\gamma$ (revolutions of a mat
 
 
 def fig_thresholds(ctx, folder: Path, written: list) -> None:
-    """τ_tb and τ_tt (Pa) against η0 (mPa·s), log–log, one colour per coefficient set."""
-    fig, ax = new_figure(figsize=(6.0, 4.2))
+    """τ_tb and τ_tt (Pa) against η0 (mPa·s), log–log, one colour per coefficient set; a
+    threshold not found is an ✕ at the foot of the axis, named in the legend."""
+    fig, ax = new_figure(figsize=(9.0, 4.2))
     for label, t in experiment_stages(ctx.results, "thresholds").items():
         st = SET_STYLES[label]
         eta = np.asarray(t["outer_viscosity_mpas"], dtype=float)
@@ -31,11 +32,16 @@ def fig_thresholds(ctx, folder: Path, written: list) -> None:
             tau = np.array([np.nan if v is None else v for v in t[f"tau_{kind}_Pa"]], dtype=float)
             ax.loglog(eta, tau, marker=marker, color=st["color"], ls=st["ls"],
                       label=f"{st['label']}: τ_{kind} ({'tumbling ends' if kind == 'tb' else 'tank-treading begins'})")
+            gone = ~np.isfinite(tau)
+            if gone.any():   # a threshold not found is marked where it is missing, not dropped
+                ax.plot(eta[gone], np.full(gone.sum(), 0.03), "x", ms=8, mew=1.5, color=st["color"],
+                        transform=ax.get_xaxis_transform(), clip_on=False,
+                        label=f"{st['label']}: τ_{kind} not found (missing) at this η0")
     ax.set_xlabel(r"outer viscosity $\eta_0$ (mPa·s)")
     ax.set_ylabel(r"threshold shear stress $\tau = \eta_0\dot\gamma$ (Pa)")
     ax.set_title(f"thresholds (η_in = {ctx.scene.model.inner_viscosity:g} mPa·s)", fontsize=9)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     fig.tight_layout()
     save_scene_figure(ctx, fig, folder, "thresholds", written)
 
@@ -103,6 +109,7 @@ def fig_population(ctx, folder: Path, written: list) -> None:
     fig, axes = new_figure(len(etas), 2, figsize=(9.0, 3.2 * len(etas)), squeeze=False)
     for row, eta in zip(axes, etas):
         for ax, kind in zip(row, ("tb", "tt")):
+            counts = []
             for label, t in sets.items():
                 st = SET_STYLES[label]
                 e = t["by_outer_viscosity"][eta]
@@ -110,18 +117,26 @@ def fig_population(ctx, folder: Path, written: list) -> None:
                 edges = np.asarray(h["bin_edges"], dtype=float)
                 if edges.size > 1:
                     ax.stairs(np.asarray(h["counts"], dtype=float), edges, color=st["color"], ls=st["ls"],
-                              label=f"{st['label']} ({e[f'tau_{kind}_Pa']['n']} cells)")
+                              label=st["label"])
+                    counts.append(f"{e[f'tau_{kind}_Pa']['n']}")
                 single = (e.get("single_cell") or {}).get(f"tau_{kind}_Pa")
                 if single is not None:
                     ax.axvline(single, color=st["color"], lw=0.8, ls=":")
             ax.set_xscale("log")
             ax.set_xlabel(rf"$\tau_{{{kind}}}$ (Pa)")
             ax.set_ylabel("cells")
-            ax.set_title(f"η0 = {eta} mPa·s: {'tumbling ends' if kind == 'tb' else 'tank-treading begins'}",
-                         fontsize=9)
+            ax.set_title(f"η0 = {eta} mPa·s: {'tumbling ends' if kind == 'tb' else 'tank-treading begins'}"
+                         f" ({' / '.join(counts)} cells)", fontsize=9)
             ax.grid(alpha=0.3, which="both")
-    axes[0, 0].legend(fontsize=7)
-    fig.tight_layout()
+    # one legend for every panel, above them (a legend in a panel covered its histogram);
+    handles = {}
+    for ax in axes.ravel():
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(lab, h)
+    handles[":  the single cell's value"] = axes[0, 0].plot([], [], ":", color="0.3", lw=0.8)[0]
+    fig.legend(list(handles.values()), [k.replace(":  ", "") for k in handles], loc="upper center",
+               ncol=2, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0, 1, 1 - min(0.12, 0.3 / len(etas))))
     save_scene_figure(ctx, fig, folder, "population_thresholds", written)
 
 

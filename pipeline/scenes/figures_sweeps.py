@@ -24,22 +24,28 @@ def fig_staircase_frequencies(ctx, folder, written, sweeps):
         x = np.asarray(t["coords"][t["axes"][0]], dtype=float)
         tag = "" if len(sweeps) == 1 else f" ({n.replace('sweep_', '')})"
         style = "--" if n.endswith("down") else "-"
-        axes[0].plot(x, t["f_theta"], style, lw=1, label=r"$f_\theta/\dot\gamma$" + tag)
-        axes[0].plot(x, t["f_phi"], style, lw=1, label=r"$f_\phi/\dot\gamma$" + tag)
+        for q, sym in (("f_theta", r"$f_\theta/\dot\gamma$"), ("f_phi", r"$f_\phi/\dot\gamma$")):
+            line, = axes[0].plot(x, t[q], style, lw=1, label=sym + tag)
+            err = np.asarray(t.get(f"{q}_stderr", np.full_like(x, np.nan)), dtype=float).ravel()
+            if np.isfinite(err).any():   # the stored standard error of each point's frequency
+                axes[0].errorbar(x, np.asarray(t[q], dtype=float).ravel(), yerr=np.where(np.isfinite(err), err, 0.0),
+                                 fmt="none", ecolor=line.get_color(), elinewidth=0.6, capsize=1.5)
         labels = regime_labels(t).ravel()
         regime_scatter(axes[1], x, theta_fraction(t).ravel(), labels, annotate=len(sweeps) == 1)
         if has_rev:
             axes[2].plot(x, t["f_theta_rev_per_s"], style, lw=1, label=r"$f_\theta$" + tag)
             axes[2].plot(x, t["f_phi_rev_per_s"], style, lw=1, label=r"$f_\phi$" + tag)
     axes[0].set_ylabel("half-turns (changes of $\\pi$) per unit $\\dot\\gamma t$")
-    axes[0].legend(fontsize=8)
+    # legends beside the panels, never over the data (error bars: the stored stderr)
+    outside = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "borderaxespad": 0.0}
+    axes[0].legend(fontsize=8, title="bars: ±1 standard error", title_fontsize=7, **outside)
     axes[1].set_ylabel(r"$f_\theta/(f_\theta+f_\phi)$")
     handles, labs = axes[1].get_legend_handles_labels()
     uniq = dict(zip(labs, handles))
-    axes[1].legend(uniq.values(), uniq.keys(), fontsize=7, ncol=4)
+    axes[1].legend(uniq.values(), uniq.keys(), fontsize=7, ncol=1 if len(uniq) < 9 else 2, **outside)
     if has_rev:
         axes[2].set_ylabel("revolutions (2$\\pi$) per second (1/s)")
-        axes[2].legend(fontsize=8)
+        axes[2].legend(fontsize=8, **outside)
     for ax in axes:
         if is_log_spaced(any_tree):
             ax.set_xscale("log")

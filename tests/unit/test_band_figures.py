@@ -54,3 +54,30 @@ def test_holds_range_narrows_to_the_states_met():
     y = np.where(x < 0.55, x, x + 1.0)            # the line holds up to 0.5 only
     assert holds_range(lambda a: a, (0.0, 1.0), (x, y, np.ones_like(x, bool)), 0.01) == (0.0, 0.5)
     assert holds_range(lambda a: a + 5, (0.0, 1.0), (x, y, np.ones_like(x, bool)), 0.01) is None
+
+
+def test_thresholds_figure_marks_a_missing_tau_tt(tmp_path):
+    from types import SimpleNamespace
+
+    from pipeline.scenes.figures_experiments import fig_thresholds
+    scene = SimpleNamespace(name="t", summary="", output={"formats": ["png"]},
+                            model=SimpleNamespace(inner_viscosity=10.0))
+    stage = {"set": "calibrated", "outer_viscosity_mpas": [5.0, 50.0], "tau_tb_Pa": [0.1, 1.0],
+             "tau_tt_Pa": [0.12, None]}
+    ctx = SimpleNamespace(scene=scene, results={"thresholds_calibrated": stage})
+    written = []
+    drawn = {}
+    original = fig_thresholds.__globals__["save_scene_figure"]
+
+    def keep(ctx, fig, folder, what, written):
+        drawn["labels"] = fig.axes[0].get_legend_handles_labels()[1]
+        original(ctx, fig, folder, what, written)
+
+    fig_thresholds.__globals__["save_scene_figure"] = keep
+    try:
+        fig_thresholds(ctx, tmp_path, written)
+    finally:
+        fig_thresholds.__globals__["save_scene_figure"] = original
+    assert written == ["t_thresholds.png"]
+    assert any("τ_tt not found (missing)" in lab for lab in drawn["labels"])
+    assert not any("τ_tb not found" in lab for lab in drawn["labels"])
