@@ -80,7 +80,7 @@ CODE_MODULES = {
     "flow_mesh": FLOW_CODE + _PIPE,
     "flow_reduced": _CORE + _SEARCHES + FLOW_REDUCED_CODE + _PIPE,
     "stretch_snapshot": ("mesh_sim.*", "pipeline.calibration.potentials_file", "pipeline.scenes.stages_paper") + _PIPE,
-    "outputs": ("pipeline.scenes.report", "pipeline.scenes.report_paper", "pipeline.scenes.figures",
+    "outputs": ("pipeline.scenes.report", "pipeline.scenes.report_paper", "pipeline.scenes.report_figures", "pipeline.scenes.figures",
                 "pipeline.scenes.figure_style", "pipeline.scenes.figures_paper",
                 "pipeline.scenes.figures_sweeps", "pipeline.scenes.figures_experiments", "pipeline.scenes.output_folder",
                 "pipeline.scenes.figures_flow", "pipeline.scenes.flow_scenes", "pipeline.scenes.band",

@@ -16,6 +16,7 @@ from pipeline.results import coefficient_set_from_tree
 from pipeline.scenes.family_scene import family_numbers
 from pipeline.scenes.flow_scenes import FLOW_NUMBERS, flow_report_lines
 from pipeline.scenes.plan import units_used
+from pipeline.scenes.report_figures import figure_lines
 from pipeline.scenes.report_paper import PAPER_NUMBERS
 from pipeline.units import revolutions_per_second, shear_rate_per_s
 
@@ -508,7 +509,7 @@ def report_text(ctx, files: list) -> str:
     else:
         lines += (flow_report_lines(key_numbers(ctx), scene.compute) if scene.compute in FLOW_NUMBERS
                   else _md_numbers(key_numbers(ctx)))
-    lines += ["", "## Files", ""] + [f"- `{f}`" for f in files]
+    lines += figure_lines(scene.name, files) + ["", "## Files", ""] + [f"- `{f}`" for f in files]
     lines += ["", "## Stages", "", "| stage | cache key | why |", "|---|---|---|"]
     lines += [f"| {s.name} | `{s.key[:12]}` | {s.why} |" for s in plan.stages]
     return "\n".join(lines) + "\n"
