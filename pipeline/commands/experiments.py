@@ -284,6 +284,8 @@ def population_handler(args) -> dict:
         raise ValueError(f"--samples {args.samples}: at most {MAX_SAMPLES}")
     if args.check_samples < 0:
         raise ValueError(f"--check-samples {args.check_samples}: must be an integer >= 0")
+    if not 0 < args.surrogate_rtol < 1:
+        raise ValueError(f"--surrogate-rtol {args.surrogate_rtol:g}: must be in (0, 1) (a relative error)")
     if uses_family(args.coefficients):
         # lazy: the family's populations need the family reader and the RBF surrogate only here
         from pipeline.commands.population_family import family_population_handler
@@ -451,6 +453,10 @@ def register(sub) -> None:
                    help="most surrogate nodes its refinement may reach (default 80)")
     p.add_argument("--check-samples", dest="check_samples", type=int, default=4,
                    help="random cells searched directly to measure the surrogate's error (default 4)")
+    p.add_argument("--surrogate-rtol", dest="surrogate_rtol", type=finite_float, default=0.02, metavar="RTOL",
+                   help="with --coefficients family: the relative error in the reduced shear rate a surrogate value "
+                        "is trusted to; cells past it are searched directly (default 0.02; coarser is faster "
+                        "where the population straddles the tank-treading onset's pole)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="a Dask scheduler (tcp://host:8786) to run the searches and sweeps on "
                         "(optional extra: pip install 'rbcshear[distributed]')")

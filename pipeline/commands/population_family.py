@@ -43,7 +43,8 @@ def family_population_handler(args, etas, potential, label, source, base, stress
     try:
         for eta0 in etas:
             entry = family_population_thresholds(pop, eta0, float(args.tol), runner=runner,
-                                                 check_samples=args.check_samples, progress=bar)
+                                                 check_samples=args.check_samples, rtol=args.surrogate_rtol,
+                                                 progress=bar)
             entry.pop("per_sample")
             t1 = time.perf_counter()
             entry["tank_treading"] = family_population_tank_treading(pop, eta0, rates, runner=runner)

@@ -36,10 +36,10 @@ import numpy as np
 from pipeline import units as U
 from pipeline.calibration.family_cells import cell_kappa_star
 from pipeline.calibration.options import energy_unit_pNum
-from pipeline.experiments.cell_space import CELL_PARAMETERS, FamilyCellModel
+from pipeline.experiments.cell_space import FamilyCellModel
 from pipeline.experiments.classified_surrogate import (SURROGATE_RTOL, classified_transition, design_nodes, polynomial_terms,
                                                        transition_branch)
-from pipeline.experiments.population import QUANTILE_LEVELS, distribution_summary
+from pipeline.experiments.population import QUANTILE_LEVELS, distribution_summary, tank_treading_summaries
 from pipeline.experiments.predictions import search_status
 from pipeline.experiments.runners import LocalRunner
 from reduced_model.cycle_functions import MapSettings
@@ -48,7 +48,7 @@ from reduced_model.models import DeformableModel
 
 __all__ = ["FAMILY_SPREAD_PARAMETERS", "DEFAULT_FAMILY_SPREAD", "SEARCH_COORDINATES", "FamilyPopulation",
            "parse_family_spread", "sample_family_population", "family_population_thresholds",
-           "EXACT_SCALINGS", "kappa_stars", "search_coordinates", "family_population_tank_treading"]
+           "EXACT_SCALINGS", "FamilySearches", "kappa_stars", "search_coordinates", "family_population_tank_treading"]
 
 #: the spread names, in the order the draws are made (a parameter's values depend only on
 #: the seed, not on which others are spread)
@@ -190,12 +190,13 @@ def search_coordinates(pop: FamilyPopulation, eta0: float) -> dict:
             "ln_eta_mb_star": np.log(v["eta_mb"] / (eta0 * 1e-3 * U.R0_M))}
 
 
-class _FamilySearches:
-    """Direct searches at one η0, each once (keyed by the search coordinates)."""
+class FamilySearches:
+    """Direct transition searches of family cells at one η0 (mPa·s), each once (cached by
+    the search coordinates, :data:`SEARCH_COORDINATES`, rounded to 1e-12): ``run(coords,
+    kind)`` → γ̇* (nan: none or failed), with each search's status and branch kept."""
 
-    def __init__(self, model: FamilyCellModel, runner, eta0, tol, settings, base):
+    def __init__(self, model: FamilyCellModel, runner, eta0, tol, settings):
         self.model, self.runner, self.eta0, self.tol, self.settings = model, runner, eta0, tol, settings
-        self.base = base          # the full coordinate vector of the given cell (dims that do not vary)
         self.cache, self.count, self.status, self.branch = {}, 0, {}, {}
 
     def deformable(self, c: dict) -> DeformableModel:
@@ -269,7 +270,7 @@ def family_population_thresholds(pop: FamilyPopulation, outer_viscosity_mpas: fl
         c.update({k: lo[k] + float(row[j]) * (hi[k] - lo[k]) for j, k in enumerate(dims)})
         return c
 
-    searches = _FamilySearches(pop.model, runner, eta0, tol, settings, base_coords)
+    searches = FamilySearches(pop.model, runner, eta0, tol, settings)
     rng = np.random.default_rng([int(pop.seed), 7])
     checks = sorted(rng.choice(n, min(int(check_samples), n), replace=False).tolist()) if dims else []
     nodes_z = design_nodes(len(dims), _initial_count(len(dims)), seed=int(pop.seed))
@@ -336,14 +337,4 @@ def family_population_tank_treading(pop: FamilyPopulation, outer_viscosity_mpas:
     cells = [pop.cell(i) for i in range(len(pop))]
     models = [pop.model.model(v, eta0, g) for g in rates for v in cells]
     res = (runner or LocalRunner()).tank_treading(models, np.repeat(rates, len(cells)), accuracy)
-    n, out = len(cells), []
-    for r, g in enumerate(rates):
-        part = slice(r * n, (r + 1) * n)
-        regimes = res["regime"][part]
-        out.append({"shear_rate_per_s": g,
-                    "reduced_shear_rate_median": float(np.median(res["reduced_shear_rate"][part])),
-                    "f_over_shear_rate": distribution_summary(res["f_over_shear_rate"][part]),
-                    "theta_mean_deg": distribution_summary(res["theta_mean_deg"][part]),
-                    "theta_amplitude_deg": distribution_summary(res["theta_amplitude_deg"][part]),
-                    "regimes": {name: regimes.count(name) for name in sorted(set(regimes))}})
-    return out
+    return tank_treading_summaries(res, rates, len(cells))

@@ -494,7 +494,14 @@ def population_tank_treading(coefficients, outer_viscosity_mpas: float, pop: Pop
     cells = [pop.cell(i) for i in range(len(pop))]
     models = [c.model(coefficients, eta0, c.reduced_shear_rate(g, eta0), potential) for g in rates for c in cells]
     res = (runner or LocalRunner()).tank_treading(models, np.repeat(rates, len(cells)), accuracy)
-    n, out = len(cells), []
+    return tank_treading_summaries(res, rates, len(cells))
+
+
+def tank_treading_summaries(res: dict, rates, n: int) -> list[dict]:
+    """Per shear rate, the summaries of a sweep of n cells at each rate (``res``: the
+    runner's tank_treading result, rate-major): f/γ̇, ⟨θ⟩, the swing (deg, peak to peak),
+    the median γ̇* and the count of each regime."""
+    out = []
     for r, g in enumerate(rates):
         part = slice(r * n, (r + 1) * n)
         regimes = res["regime"][part]
@@ -508,6 +515,6 @@ def population_tank_treading(coefficients, outer_viscosity_mpas: float, pop: Pop
 
 
 __all__ = ["Population", "parse_spread", "sample_population", "distribution_summary",
-           "population_thresholds", "population_tank_treading", "SPREAD_PARAMETERS", "DEFAULT_SPREAD",
+           "population_thresholds", "population_tank_treading", "tank_treading_summaries", "SPREAD_PARAMETERS", "DEFAULT_SPREAD",
            "DISTRIBUTIONS", "QUANTILE_LEVELS", "SEARCH_DIMENSIONS", "MAX_NORMAL_SPREAD", "KINDS",
            "LOG_COORDINATE", "EFFECTIVE_VISCOSITY_WEIGHT"]

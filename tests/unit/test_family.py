@@ -217,3 +217,22 @@ def test_interpolated_F1_has_one_well_and_the_guard_moves_it_little():
                     refits += 1
                     assert well["converged"] and well["rms_change"] < loo / 10, well
     assert refits >= 1          # the default cell (disc, V* 0.64) needs it: the guard is exercised
+
+
+def test_a_shipped_node_is_recomputed_bit_for_bit():
+    """The shipped family is rebuilt bit for bit node by node: its quickest good node,
+    calibrated again with the file's preset, gives the same coefficients to the last bit
+    (the full rebuild is the scene scenes/family.toml; the nodes' wall times differ)."""
+    from pipeline.calibration.family import calibrate_node
+    from pipeline.resources import shipped_family_file
+
+    fam = read_family(shipped_family_file())
+    n = fam.nodes
+    seconds = np.where(np.asarray(n["status"]) == 0, n["seconds"], np.inf)
+    i = int(np.argmin(seconds))
+    sf = float(n["stress_free_volume"][i])
+    node = Node(float(n["kappa_star"][i]), None if not math.isfinite(sf) else sf, float(n["reduced_volume"][i]))
+    status, cal, _ = calibrate_node(node, preset=fam.attrs["preset"])
+    assert status == "ok"
+    for name, fit in fam.fits[i].items():
+        assert np.array_equal(np.asarray(cal.fits[name].coefficients), np.asarray(fit.coefficients)), name
