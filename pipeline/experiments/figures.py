@@ -38,7 +38,7 @@ def thresholds_figure(result: dict, out_dir, scene: str = "rbcshear thresholds")
     return save_figure(fig, Path(out_dir) / "thresholds", scene)
 
 
-def _histogram(ax, summary: dict, label: str, log: bool = False, **style) -> None:
+def _histogram(ax, summary: dict, label: str, log: bool = False, unit: str = "", **style) -> None:
     """One histogram as a step line; with ``log``, on a log axis as cells per decade (the
     two thresholds have bins of their own widths: per decade they compare)."""
     counts = np.asarray(summary["histogram"]["counts"], dtype=float)
@@ -48,7 +48,7 @@ def _histogram(ax, summary: dict, label: str, log: bool = False, **style) -> Non
     if log:
         counts = counts / np.diff(np.log10(edges))
         ax.set_xscale("log")
-    ax.stairs(counts, edges, label=f"{label} (n = {summary['n']}, median {summary['median']:.3g})", **style)
+    ax.stairs(counts, edges, label=f"{label} (n = {summary['n']}, median {summary['median']:.3g}{unit})", **style)
 
 
 def population_figure(result: dict, entry: dict, out_dir, scene: str = "rbcshear population") -> list[Path]:
@@ -59,24 +59,27 @@ def population_figure(result: dict, entry: dict, out_dir, scene: str = "rbcshear
     fig = Figure(figsize=(5.0 * panels, 4.0))
     axes = [fig.add_subplot(1, panels, i + 1) for i in range(panels)]
     ax = axes[0]
-    _histogram(ax, entry["tau_tb_Pa"], "τ_tb (tumbling ends)", log=True, fill=False, lw=1.5)
-    _histogram(ax, entry["tau_tt_Pa"], "τ_tt (tank-treading begins)", log=True, fill=False, lw=1.5, ls="--")
+    _histogram(ax, entry["tau_tb_Pa"], "τ_tb (tumbling ends)", log=True, unit=" Pa", fill=False, lw=1.5)
+    _histogram(ax, entry["tau_tt_Pa"], "τ_tt (tank-treading begins)", log=True, unit=" Pa", fill=False, lw=1.5,
+               ls="--")
     single = entry.get("single_cell", {})
     for key, ls in (("tau_tb_Pa", ":"), ("tau_tt_Pa", "-.")):
         if single.get(key) is not None:
             ax.axvline(single[key], color="k", ls=ls, lw=0.8)
     ax.set_xlabel("threshold shear stress τ (Pa)")
     ax.set_ylabel("cells per decade of τ")
+    source = "each cell's coefficients from the family" if "family" in result else result.get("coefficients", "")
     ax.set_title(f"η0 = {entry['outer_viscosity_mpas']:g} mPa·s, {result['samples']} cells "
-                 f"({result['distribution']}); lines: the given cell", fontsize=8)
-    ax.legend(fontsize=7)
+                 f"({result['distribution']}; {source}); lines: the given cell", fontsize=7)
+    # below the axes: inside, the legend covered the histograms' tops
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
     for ax, key, xlabel in ((axes[1], "f_over_shear_rate", "f/γ̇ (revolutions per unit strain)"),
                             (axes[2], "theta_mean_deg", "mean inclination ⟨θ⟩ (deg)")) if tt else ():
         for row in tt:
             _histogram(ax, row[key], f"γ̇ = {row['shear_rate_per_s']:g} s⁻¹", fill=False, lw=1.2)
         ax.set_xlabel(xlabel)
         ax.set_ylabel("tank-treading cells per bin")
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
     fig.tight_layout()
     stem = f"population_eta0_{entry['outer_viscosity_mpas']:g}mPas"
     return save_figure(fig, Path(out_dir) / stem, scene)

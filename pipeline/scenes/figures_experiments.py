@@ -8,6 +8,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+from matplotlib.ticker import NullFormatter
 
 from pipeline.scenes.figure_style import save_scene_figure
 from pipeline.scenes.report import experiment_stages
@@ -76,14 +77,21 @@ def _tank_treading_panels(ctx, folder, written, quantity, etas, sets, files) -> 
         for d in files:
             _measurements(ax, d, eta)
         ax.set_title(f"η0 = {eta:g} mPa·s", fontsize=9)
+        # a panel spanning less than a decade labelled its minor ticks on top of each other
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel(r"shear rate $\dot\gamma$ (s$^{-1}$)")
         ax.grid(alpha=0.3, which="both")
     for ax in axes[:, 0]:
         ax.set_ylabel(ylabel, fontsize=8)
     for ax in axes.ravel()[n:]:
         ax.set_visible(False)
-    axes.ravel()[0].legend(fontsize=7)
-    fig.tight_layout()
+    # one legend below the panels: inside the first panel it covered the measured points
+    handles = {}
+    for ax in axes.ravel()[:n]:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(lab, h)
+    fig.tight_layout(rect=(0, 0.035 * math.ceil(len(handles) / 3) / rows, 1, 1))
+    fig.legend(list(handles.values()), list(handles), loc="lower center", ncol=3, fontsize=7, frameon=False)
     save_scene_figure(ctx, fig, folder, f"tank_treading_{key}", written)
 
 
