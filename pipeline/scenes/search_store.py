@@ -32,10 +32,11 @@ from pipeline.outputs import atomic_path
 from reduced_model.regime_transitions import Transition
 
 
-def search_key(model, kind: str, tol: float, settings) -> str:
-    """The hash of what one transition search depends on."""
-    text = "\0".join((repr(model), str(kind), repr(float(tol)), repr(settings)))
-    return hashlib.sha256(text.encode()).hexdigest()
+def search_key(model, kind: str, tol: float, settings, hint=None) -> str:
+    """The hash of what one transition search depends on (a hint's bracket too: the
+    boundary it finds may differ within tol; without a hint the key is as before)."""
+    parts = (repr(model), str(kind), repr(float(tol)), repr(settings)) + (() if hint is None else (repr(float(hint)),))
+    return hashlib.sha256("\0".join(parts).encode()).hexdigest()
 
 
 def _record(result) -> dict:
@@ -124,7 +125,8 @@ class ResumableRunner:
 
     def searches(self, tasks, tol, settings, progress=None) -> list:
         tasks = list(tasks)
-        keys = [search_key(m, k, tol, settings) for m, k in tasks]
+        # a task is (model, kind) or (model, kind, hint) (pipeline.experiments.predictions.search_one)
+        keys = [search_key(*t[:2], tol, settings, t[2] if len(t) > 2 else None) for t in tasks]
         out = [self.store.get(k) for k in keys]
         for r in out:
             if r is not None:
@@ -132,7 +134,7 @@ class ResumableRunner:
         todo = [i for i, r in enumerate(out) if r is None]
         if isinstance(self.runner, LocalRunner):
             def job(i):
-                res = search_one(tasks[i][0], tasks[i][1], tol, settings)
+                res = search_one(tasks[i][0], tasks[i][1], tol, settings, tasks[i][2] if len(tasks[i]) > 2 else None)
                 self.store.put(keys[i], res)
                 self._done(False)
                 return res
