@@ -22,8 +22,9 @@ not a cycle rate.
 **Rules**, first match wins: the key inside one of its enclosing groups in
 :data:`CONTEXT_QUANTITIES` (nearest group first: an orbit's ``swinging/alpha13_max`` is the
 largest α13 it visited, a coefficient set's ``coefficient_set/alpha13_max`` its cap); an
-exact name in :data:`QUANTITIES`; a unit suffix of :data:`UNIT_SUFFIXES` (the package's
-naming convention: ``force_pN``, ``theta_mean_deg``); a prefix of :data:`PREFIXES`
+exact name in :data:`QUANTITIES`; ``point_X`` (a grid point's parameter) as ``X``; a unit
+suffix of :data:`UNIT_SUFFIXES` (the package's naming convention: ``force_pN``,
+``theta_mean_deg``); a prefix of :data:`PREFIXES`
 (``n_`` counts); else the unit is unknown (``""``): a test keeps every number the bundled
 scenes write known.
 """
@@ -67,6 +68,18 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "f_theta_rev_per_s": ("1/s", "revolutions (2 pi turns) of theta per second = f_theta gamma_dot / 2"),
     "f_phi_rev_per_s": ("1/s", "revolutions (2 pi turns) of the membrane phase phi per second "
                                 "= f_phi gamma_dot / 2 (the tank-treading frequency)"),
+    "f_theta_per_tau": ("1/tau", "rotation frequency of theta in half-turns (changes of pi) per time unit tau "
+                                 "= f_theta gamma_dot* (NaN where the model has no shear rate)"),
+    "f_phi_per_tau": ("1/tau", "rotation frequency of phi in half-turns (changes of pi) per time unit tau "
+                               "= f_phi gamma_dot* (NaN where the model has no shear rate)"),
+    "t_delta_max": ("1", "lag t(alpha13 max) - t(theta max) of the tank-treading swing, as a fraction of "
+                         "the period T_tt (mean over the measured periods, wrapped into [-1/2, 1/2); NaN outside TT)"),
+    "t_delta_min": ("1", "lag t(alpha13 min) - t(theta min) of the tank-treading swing, as a fraction of "
+                         "the period T_tt (mean over the measured periods, wrapped into [-1/2, 1/2); NaN outside TT)"),
+    "n_steps": ("1", "number of accepted time steps of the run's integration, transient and measurement "
+                     "(of a classified sample series: its number of intervals)"),
+    "t_seconds": ("s", "time of each sample = t/gamma_dot (the strain over the shear rate in 1/s)"),
+    "shear_rate_per_s": ("1/s", "shear rate gamma_dot"),
     "f_theta_stderr": ("1", "standard error of f_theta"), "f_phi_stderr": ("1", "standard error of f_phi"),
     "rotation_number": ("1", "f_theta/(f_theta + f_phi)"),
     "rotation_number_stderr": ("1", "standard error of the rotation number"),
@@ -227,7 +240,7 @@ GENERIC_KEYS = frozenset({"max", "min", "median", "mean", "total", "q16", "q84",
 
 #: key prefixes → unit (counts, point coordinates, polynomial terms)
 PREFIXES = (("n_", "1"), ("point_", None), ("reduced_shear_rate_", "1"), ("shear_rate_", "1"),
-            ("t_delta", _STRAIN))
+            ("t_delta", "1"))   # (t_delta_max/min: lags as fractions of T_tt)
 
 #: groups whose numbers are all dimensionless (counts, relative spreads, reduced bounds)
 DIMENSIONLESS_GROUPS = frozenset({"patches", "spread", "nodes", "regimes", "direct_cells", "error_ratio",
@@ -337,6 +350,8 @@ def describe(key: str, context=()) -> tuple[str, str | None]:
             return hit
     if key in QUANTITIES:
         return QUANTITIES[key]
+    if key.startswith("point_"):      # before the suffixes: point_shear_rate_per_s is shear_rate_per_s
+        return describe(key[len("point_"):], context)
     for suffix, unit, _ in UNIT_SUFFIXES:
         if key.endswith(suffix):
             return unit, None

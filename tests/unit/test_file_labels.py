@@ -1,8 +1,8 @@
 """Every number in every file rbcshear writes says what it is (issue 24 item 1): the files
 of cheap bundled scenes (results, cache entries), a resumable sweep file, the shipped
 potentials file and the shipped family file are walked; every numeric dataset must carry
-a ``units`` that pint parses (``1`` with ``model_unit`` for the model's own units), the
-potentials, family and sweep files a ``long_name`` too, and every amplitude must be
+a ``units`` that pint parses (``1`` with ``model_unit`` for the model's own units) and a
+``long_name``, and every amplitude must be
 described as the peak-to-peak swing — checked against the numbers the code computed (the
 swing max − min of the same orbit, in the same file)."""
 from __future__ import annotations
@@ -65,9 +65,9 @@ def scene_files(tmp_path_factory):
     return sorted(root.rglob("*.h5"))
 
 
-def test_every_number_a_cheap_scene_writes_has_a_unit_and_amplitudes_are_peak_to_peak(scene_files):
+def test_every_number_a_cheap_scene_writes_has_a_unit_a_long_name_and_amplitudes_are_peak_to_peak(scene_files):
     assert any(f.name.endswith("_results.h5") for f in scene_files) and any(f.name == "result.h5" for f in scene_files)
-    assert [p for f in scene_files for p in label_problems(f, long_names=False)] == []
+    assert [p for f in scene_files for p in label_problems(f, long_names=True)] == []
 
 
 def test_the_amplitudes_written_are_the_peak_to_peak_swings_the_code_computed(scene_files):
@@ -107,7 +107,7 @@ def test_a_sweep_file_labels_every_number(tmp_path):
 
     store = SweepStore(tmp_path / "sweep.h5", "k", (3,), {"shear_rate": [0.1, 0.2, 0.3]})
     store.open()
-    assert label_problems(tmp_path / "sweep.h5", long_names=False) == []
+    assert label_problems(tmp_path / "sweep.h5", long_names=True) == []
     with h5py.File(tmp_path / "sweep.h5") as fh:
         assert "peak-to-peak" in fh["swinging/alpha13_amplitude"].attrs["long_name"]
 
