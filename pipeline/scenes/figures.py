@@ -44,15 +44,21 @@ def _fig_trajectories(ctx, folder, written):
         head = f"{vary} = {run['value']:g}: " if vary else ""
         head += str(cl.get("regime")) + (f" {cl['ratio'][0]}:{cl['ratio'][1]}" if cl.get("ratio") else "")
         t = np.asarray(run["t"])
-        row[0].plot(t, run["theta"], lw=0.8, label=r"$\theta$")
-        row[0].plot(t, run["phi"], lw=0.8, label=r"$\phi$")
+        row[0].plot(t, run["theta"], lw=0.8, label=r"$\theta$ (rad)")
+        row[0].plot(t, run["phi"], lw=0.8, label=r"$\phi$ (rad)")
         if deformable:
             tw = row[0].twinx()
-            tw.plot(t, run["alpha13"], lw=0.8, color="C2", label=r"$\alpha_{13}$")
+            tw.plot(t, run["alpha13"], lw=0.8, color="C2", label=r"$\alpha_{13}$ (right axis)")
             tw.set_ylabel(r"$\alpha_{13}$", color="C2")
         row[0].set_ylabel("angle (rad)")
         row[0].set_title(head, fontsize=9)
-        row[0].legend(fontsize=7, loc="lower left")
+        seconds = run.get("t_seconds")
+        if seconds is not None and len(t) > 1 and float(t[-1]) > 0:
+            # a scene in physical units: the time in seconds on the top axis (t = t̃/γ̇)
+            per = float(np.asarray(seconds, dtype=float)[-1]) / float(t[-1])
+            top = row[0].secondary_xaxis("top", functions=(lambda x, k=per: x * k, lambda x, k=per: x / k))
+            top.set_xlabel("t (s)", fontsize=8)
+            top.tick_params(labelsize=7)
         settled = t >= min(t_transient, 0.5 * t[-1])
         row[1].plot(*_wrapped_line(np.asarray(run["phi"])[settled], np.asarray(run["theta"])[settled]), lw=0.7)
         row[1].set_title(f"after the transient (t̃ ≥ {t[settled][0]:.3g})", fontsize=8)
@@ -61,7 +67,16 @@ def _fig_trajectories(ctx, folder, written):
         row[1].set_xlim(-0.5 * math.pi, 0.5 * math.pi)
         row[1].set_ylim(-0.5 * math.pi, 0.5 * math.pi)
     axes[-1][0].set_xlabel(r"$\tilde t = \dot\gamma t$")
-    fig.tight_layout()
+    # one legend below the panels: inside a panel it covered the curves
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    if deformable:
+        for ax in fig.axes:
+            for h, lab in zip(*ax.get_legend_handles_labels()):
+                if lab.startswith(r"$\alpha_{13}$") and lab not in labels:
+                    handles.append(h)
+                    labels.append(lab)
+    fig.tight_layout(rect=(0, 0.1 / len(runs), 1, 1))
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=7, frameon=False)
     save_scene_figure(ctx, fig, folder, "trajectories", written)
 
 

@@ -30,7 +30,7 @@ class FakeModel:
 
 
 def fake_search(calls):
-    def search_one(model, kind, tol, settings):
+    def search_one(model, kind, tol, settings, hint=None):
         calls.append((model.i, kind))
         if model.i % 5 == 4:
             return f"no {kind} transition for cell {model.i}"
