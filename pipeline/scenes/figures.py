@@ -136,10 +136,13 @@ def _fig_transitions(ctx, folder, written):
     if len(np.atleast_1d(t["eta_in"])) < 2:
         return
     fig, ax = new_figure(figsize=(6, 4))
-    ax.errorbar(t["eta_in"], t["shear_rate_tb"], yerr=t["uncertainty_tb"], fmt="o-",
+    # computed points only: between them the onset may leave its pole for the high-shear
+    # branch (docs/experiments.md §9), so a line would claim what was not computed
+    ax.errorbar(t["eta_in"], t["shear_rate_tb"], yerr=t["uncertainty_tb"], fmt="o", capsize=2,
                 label=r"$\dot\gamma^*_{tb}$ (largest TB)")
-    ax.errorbar(t["eta_in"], t["shear_rate_tt"], yerr=t["uncertainty_tt"], fmt="s-",
+    ax.errorbar(t["eta_in"], t["shear_rate_tt"], yerr=t["uncertainty_tt"], fmt="s", mfc="none", capsize=2,
                 label=r"$\dot\gamma^*_{tt}$ (smallest TT)")
+    ax.set_title("computed points (not joined: the onset can jump between branches)", fontsize=8)
     ax.set_xlabel(r"$\eta_{in}^*$")
     ax.set_ylabel(r"$\dot\gamma^*$")
     # the transitions span decades as η_in* grows: log axes keep every value readable

@@ -8,7 +8,7 @@ import math
 from pathlib import Path
 
 import numpy as np
-from matplotlib.ticker import NullFormatter
+from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
 from pipeline.scenes.figure_style import save_scene_figure
 from pipeline.scenes.report import experiment_stages
@@ -131,6 +131,10 @@ def fig_population(ctx, folder: Path, written: list) -> None:
                 if single is not None:
                     ax.axvline(single, color=st["color"], lw=0.8, ls=":")
             ax.set_xscale("log")
+            # a decade or less: label 1, 2, 5 × 10^k only (the default minor labels overlapped)
+            ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+            ax.xaxis.set_major_formatter(FormatStrFormatter("%g"))
+            ax.xaxis.set_minor_formatter(NullFormatter())
             ax.set_xlabel(rf"$\tau_{{{kind}}}$ (Pa)")
             ax.set_ylabel("cells")
             ax.set_title(f"η0 = {eta} mPa·s: {'tumbling ends' if kind == 'tb' else 'tank-treading begins'}"
