@@ -30,6 +30,10 @@ scenes write known.
 """
 from __future__ import annotations
 
+import re
+
+_POWER = re.compile(r"a\^(\d+)")
+
 #: unit suffix of a key → (UDUNITS unit, the unit as printed); longer suffixes first
 UNIT_SUFFIXES = (("_pN_per_um", "pN/um", "pN/μm"), ("_n_per_m", "N/m", "N/m"),
                  ("_rev_per_s", "1/s", "rev/s"), ("_per_s", "1/s", "1/s"), ("_mpas", "mPa s", "mPa·s"), ("_Pa", "Pa", "Pa"),
@@ -129,7 +133,7 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "counts": ("1", "cells per histogram bin"), "bin_edges": ("", "histogram bin edges (unit of the quantity)"),
     "group_conditions": ("mPa s; 1/s", "per measured group: outer viscosity eta0 (mPa s) and shear rate "
                                        "gamma_dot (1/s), one row each"),
-    "reasons": ("1", None), "overridden": ("1", None), "snaps": ("1", None),
+    "reasons": ("1", "reasons the state failed its checks (empty: none)"), "overridden": ("1", None), "snaps": ("1", None),
     # calibration: fitted functions of alpha13 (spec 2.4)
     "F1": ("mu R0^2", "free energy at phi = 0"), "F2": ("mu R0^2", "free-energy increase at phi = pi/2"),
     "f2": ("1", "shape factor f2(alpha13)"), "f3": ("1", "shape factor f3(alpha13)"),
@@ -140,12 +144,13 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "delta_E_int": ("mu R0^2", "internal-energy change along the path"),
     "work_spline": ("mu R0^2", "work of the bead forces (spline quadrature)"),
     "work_trapezoid": ("mu R0^2", "work of the bead forces (trapezoidal quadrature)"),
-    "discrepancy_E_int": ("mu R0^2", None), "discrepancy_F": ("mu R0^2", None),
-    "discrepancy_F_trapezoid": ("mu R0^2", None), "relative": ("1", "relative discrepancy"),
-    "relative_discrepancy_F": ("1", None),
+    "discrepancy_E_int": ("mu R0^2", "internal-energy change minus the work of the bead forces (spline)"),
+    "discrepancy_F": ("mu R0^2", "free-energy change minus the work of the bead forces (spline)"),
+    "discrepancy_F_trapezoid": ("mu R0^2", "free-energy change minus the work of the bead forces (trapezoidal)"), "relative": ("1", "relative discrepancy"),
+    "relative_discrepancy_F": ("1", "discrepancy_F over the largest |F - F(start)| along the path"),
     "calibrated_there": ("1", "calibrated value at the worst alpha13 (unit of the function)"),
     "fixed_there": ("1", "fixed-fit value at the worst alpha13 (unit of the function)"),
-    "check": ("1", None), "at_alpha13": ("1", "alpha13 where the difference is largest"),
+    "check": ("1", "largest difference of the two curves over the range (max_curve_difference; unit of the function)"), "at_alpha13": ("1", "alpha13 where the difference is largest"),
     # the mesh (spec 2.2)
     "mu": ("pN/um", "shear modulus"), "kappa": ("pN um", "bending rigidity"), "k2": ("1", "bond nonlinearity"),
     "k_area": ("pN/um", "global area penalty"), "k_local": ("pN/um", "local area penalty"),
@@ -154,7 +159,7 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "reduced_volume": ("1", "reduced volume V/(4 pi R0^3/3)"),
     "area_rel_dev": ("1", "relative deviation of the area from S"),
     "volume_rel_dev": ("1", "relative deviation of the volume from V0"),
-    "asymmetry": ("1", None), "section_anisotropy": ("1", None), "round_anisotropy": ("1", None),
+    "asymmetry": ("1", "up-down asymmetry: x2 offset of the face patches' midpoint over L2"), "section_anisotropy": ("1", None), "round_anisotropy": ("1", None),
     "a1_over_a2": ("1", None), "edge_max_over_min": ("1", None), "edge_rel_std": ("1", None),
     "euler_number": ("1", "Euler characteristic V - E + F"), "rest_max_bond_strain": ("1", None),
     "pulled_extreme_fraction_minus": ("1", None), "pulled_extreme_fraction_plus": ("1", None),
@@ -164,7 +169,7 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "first_invalid_alpha13": ("1", None), "last_valid_alpha13": ("1", None),
     "mode": ("1", "code of the protocol's mode"), "path": ("1", "index of the protocol path"),
     "thin_axis": ("1", "index of the thinnest axis"), "seed": ("1", "random seed"),
-    "scale": ("1", None), "b0": ("um", None), "b1": ("um", None), "b2": ("um", None),
+    "scale": ("1", "largest |dF/dalpha13| of the work data compared (unit of the function)"), "b0": ("um", None), "b1": ("um", None), "b2": ("um", None),
     # the membrane in flow (issue 22: mesh_sim.flow_run, pipeline.flow_study, the mesh_flow_* scenes)
     "rest_rms_area_strain": ("1", "RMS local area strain of the rest state"),
     "rest_rms_bond_strain": ("1", "RMS bond strain of the rest state"),
@@ -194,7 +199,7 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "rms_residual": ("1", "RMS residual of the fit (unit of the function)"),
     "coefficients_lowest_power_first": ("1", "polynomial coefficients (unit of the function)"),
     "values": ("1", "polynomial coefficients, lowest power first (unit of the function)"),
-    "max_abs_difference": ("1", "(unit of the function)"), "max_rel_difference": ("1", None),
+    "max_abs_difference": ("1", "(unit of the function)"), "max_rel_difference": ("1", "largest |difference| relative to the reference value"),
     "rms_difference": ("1", "(unit of the function)"),
     "slope": ("1", None), "tol": ("1", "tolerance"),
     "uncertainty": ("1", None), "uncertainty_tb": ("1", None), "uncertainty_tt": ("1", None),
@@ -227,6 +232,45 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "bond_fraction": ("1", "share of the barrier that is bond energy"),
     "bending_fraction": ("1", "share of the barrier that is bending energy"),
     "local_area_fraction": ("1", "share of the barrier that is local-area energy"),
+    # a calibration state's pull, holds and shape (pipeline.calibration.holds, mesh_sim.constraints)
+    "force_pN": ("pN", "pulling force f on the state's pulled patches"),
+    "separation_um": ("um", "separation d of the pulled patches"),
+    "max_holding_force_pN": ("pN", "largest holding force of the state's constraints (mirror, tracers, axis)"),
+    "hold_mirror_pN": ("pN", "holding force of the mirror constraint"),
+    "hold_tracers_pN": ("pN", "holding force of the phase tracers"),
+    "hold_axis_pN": ("pN", "holding force on the axis"),
+    "mirror_holding_force_pN": ("pN", "holding force of the mirror constraint"),
+    "offset_um": ("um", "offset of the mirror plane from the state's, along its normal"),
+    "holding_force_norm_pN": ("pN", "norm of the constraint's holding force (stiffness times its residual)"),
+    "residual_um": ("um", "distance by which the constraint is not met (the held point from its plane, axis or point)"),
+    "stiffness_pN_per_um": ("pN/um", "stiffness of the mirror hold at this softening step"),
+    "L1_um": ("um", "extent of the cell along x1 (of its vertices)"),
+    "L2_um": ("um", "extent of the cell along x2 (of its vertices)"),
+    "L3_um": ("um", "extent of the cell along x3 (of its vertices)"),
+    "energy_J": ("J", "free energy F of the state"), "energy_muR0sq": ("mu R0^2", "free energy F of the state"),
+    "n_states": ("1", "number of states"), "n_valid": ("1", "number of valid states (passing the branch checks)"),
+    "n_marked": ("1", "number of states whose holds exceed the share limit of the pull"),
+    "last_valid_alpha13": ("1", "alpha13 of the path's farthest valid state"),
+    "last_valid_force_pN": ("pN", "pulling force of the path's farthest valid state"),
+    "last_valid_separation_um": ("um", "patch separation of the path's farthest valid state"),
+    "first_invalid_alpha13": ("1", "alpha13 of the path's first invalid state"),
+    "first_invalid_force_pN": ("pN", "pulling force of the path's first invalid state"),
+    "first_invalid_separation_um": ("um", "patch separation of the path's first invalid state"),
+    "first_invalid_energy_muR0sq": ("mu R0^2", "free energy F of the path's first invalid state"),
+    "data_alpha13_range": ("1", "alpha13 span of the data the fit saw"),
+    "range_tolerance": ("", "tolerance that set the fit's alpha13_range: 3 times its RMS residual "
+                            "(in the function's unit, or a fraction under the relative range_rule)"),
+    "n_points": ("1", "number of data points of the fit or comparison"),
+    "max_abs_vs_pi2_data_muR0sq": ("mu R0^2", "largest |F2 line - F2 data| over the pi/2 states with F2 data"),
+    "max_abs_vs_pi2_data_at_alpha13": ("1", "alpha13 of the largest |F2 line - F2 data|"),
+    "rms_vs_pi2_data_all_muR0sq": ("mu R0^2", "RMS of F2 line - F2 data over every pi/2 state with F2 data"),
+    "centre_thickness_um": ("um", "thickness along x2 at the centre of the mid-section x3 = 0"),
+    "width_x1_um": ("um", "extent along x1 of the mid-section x3 = 0"),
+    "width_x2_um": ("um", "extent along x2 of the mid-section x3 = 0"),
+    "area_um2": ("um^2", "membrane area"), "volume_um3": ("um^3", "cell volume"),
+    "min_angle_deg": ("degree", "smallest triangle angle of the mesh"),
+    "max_angle_deg": ("degree", "largest triangle angle of the mesh"),
+    "n_vertices": ("1", "number of mesh vertices"),
 }
 
 #: keys whose unit is that of the fitted function they belong to: inside a dict with a
@@ -285,6 +329,13 @@ _EQUILIBRIA: dict[str, tuple[str, str]] = {
     "hold_tracers_pN": ("pN", "holding force of the phase tracers"), "hold_axis_pN": ("pN", "holding force on the axis"),
     "f2_direct": ("1", "f2 of the ellipsoid with the state's L1, L2, L3"),
     "f3_direct": ("1", "f3 of the ellipsoid with the state's L1, L2, L3"),
+    "asymmetry": ("1", "up-down asymmetry: x2 offset of the face patches' midpoint over L2"),
+    "cup": ("1", "whether the state is a cup (|asymmetry| above the cup threshold)"),
+    "converged": ("1", "whether the minimisation converged"),
+    "valid": ("1", "whether the state passed the branch checks"),
+    "fitted": ("1", "whether the state is in the data the fits saw"),
+    "metastable": ("1", "whether the state is marked metastable (metastable_tol)"),
+    "holds_exceed_share": ("1", "whether the holds exceed the share limit of the pull"),
 }
 
 #: (enclosing group, key) → (unit, long name): what a key means inside that group, where it
@@ -305,6 +356,26 @@ CONTEXT_QUANTITIES: dict[tuple[str, str], tuple[str, str | None]] = {
     ("fits", "covariance"): ("", "covariance of the coefficients (unit of the fit, squared)"),
     ("mesh", "r0"): ("um", "rest length of each bond"),
     **{("equilibria", k): v for k, v in _EQUILIBRIA.items()},
+    # the calibration summary (pipeline.calibration.*): what a key means in its group
+    **{(g, "energy_muR0sq"): ("mu R0^2", "minimum of F1 + F2 over alpha13")
+       for g in ("min_F1_plus_F2", "calibrated_min_F1_plus_F2", "fixed_fits_min_F1_plus_F2")},
+    **{(g, "alpha13"): ("1", "alpha13 of the minimum of F1 + F2")
+       for g in ("min_F1_plus_F2", "calibrated_min_F1_plus_F2", "fixed_fits_min_F1_plus_F2")},
+    ("largest_release", "force_pN"): ("pN", "pulling force of the state with the largest mirror release"),
+    ("largest_release", "offset_um"): ("um", "mirror-plane offset of the largest release (lowest energy change)"),
+    ("curve_sd_at_alpha13", "alpha13_0"): ("1", "alpha13 = 0, where the F2 curve's standard deviation is given"),
+    ("curve_sd_at_alpha13", "zero_force_state"): ("1", "alpha13 of the pi/2 zero-force state, where the F2 "
+                                                       "curve's standard deviation is given"),
+    ("curve_sd_muR0sq", "alpha13_0"): ("mu R0^2", "standard deviation of the F2 curve at alpha13 = 0"),
+    ("curve_sd_muR0sq", "zero_force_state"): ("mu R0^2", "standard deviation of the F2 curve at the zero-force "
+                                                        "state's alpha13"),
+    **{("x3_axis_thickness_um", h): ("um", f"thickness along x2 on the x3 axis at x3 = {h} um")
+       for h in ("0", "1", "2")},
+    ("F2_window", "n_states"): ("1", "number of valid pi/2 states in the F2 window"),
+    ("F2_window", "n_marked"): ("1", "number of states in the F2 window whose holds exceed the share limit"),
+    **{(g, f): ("1", f"number of {f} states {w}") for g, w in (("n_states", "computed"), ("n_fitted", "fitted"),
+                                                              ("n_metastable", "marked metastable"))
+       for f in ("phi0", "phi90")},
 }
 
 #: the model's own units (not SI; :func:`file_units`)
@@ -350,6 +421,9 @@ def describe(key: str, context=()) -> tuple[str, str | None]:
             return hit
     if key in QUANTITIES:
         return QUANTITIES[key]
+    power = _POWER.fullmatch(key)
+    if power:                         # a fit's ``coefficients/a^k``: the unit is the fit's (inherited)
+        return "", f"coefficient of alpha13^{power.group(1)} of the fit"
     if key.startswith("point_"):      # before the suffixes: point_shear_rate_per_s is shear_rate_per_s
         return describe(key[len("point_"):], context)
     for suffix, unit, _ in UNIT_SUFFIXES:
