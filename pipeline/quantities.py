@@ -123,7 +123,7 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "extrapolated_shear_rates": ("1", "reduced shear rates outside the fitted alpha13 range"),
     "ratio_to_fixed_fits": ("1", None), "range": ("1", "alpha13 range compared over"),
     "largest_step_mismatch": ("mu R0^2", "largest mismatch of energy change and work over one step"),
-    "energy_change": ("mu R0^2", None), "cup_threshold": ("1", None),
+    "energy_change": ("mu R0^2", None), "cup_threshold": ("1", "a state is a cup above this |asymmetry|"),
     "already_done": ("1", "points already computed"), "computed": ("1", "points computed"),
     "points": ("1", "number of points"), "f_grid_points": ("1", None),
     "F2_points_with_extrapolated_F1": ("1", None),
@@ -271,6 +271,17 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "min_angle_deg": ("degree", "smallest triangle angle of the mesh"),
     "max_angle_deg": ("degree", "largest triangle angle of the mesh"),
     "n_vertices": ("1", "number of mesh vertices"),
+    "largest_hold_pN": ("pN", "largest holding force over the valid pi/2 states"),
+    "n_scanned": ("1", "number of pi/2 states whose mirror offset was scanned"),
+    "offsets_um": ("um", "mirror-plane offsets scanned, relative to each state's plane"),
+    "softest_on_branch_pN_per_um": ("pN/um", "softest mirror stiffness at which the state stays on its branch"),
+    "leaves_branch_at_pN_per_um": ("pN/um", "mirror stiffness at which the state leaves its branch (NaN: never)"),
+    "energy_tol_pNum": ("pN um", "a free-energy drop below the stiff state's larger than this is a snap"),
+    "shear_modulus_pN_per_um": ("pN/um", "shear modulus mu"), "bending_rigidity_pNum": ("pN um", "bending rigidity kappa"),
+    "bending_muR0sq": ("mu R0^2", "bending-energy part of the barrier"),
+    "bond_muR0sq": ("mu R0^2", "bond-energy part of the barrier"),
+    "local_area_muR0sq": ("mu R0^2", "local-area-energy part of the barrier"),
+    "total_muR0sq": ("mu R0^2", "the barrier: bond + bending + local-area parts"),
 }
 
 #: keys whose unit is that of the fitted function they belong to: inside a dict with a

@@ -187,6 +187,10 @@ def _put_dataset(group, key, data, unit_key, context, kind=None):
         ds_id = group.create_dataset(key, data=data).id
     if data.dtype.kind in "iuf":
         _label(ds_id, *_unit_of(unit_key, context))
+    elif data.dtype.kind == "b":      # a flag column (equilibria/phi0/valid): no unit, but what it says
+        long_name = describe(unit_key, context[2])[1]
+        if long_name:
+            _word_attribute(ds_id, "long_name", long_name)
     if kind:
         _word_attribute(ds_id, "rbcshear_kind", kind)
 
