@@ -33,6 +33,10 @@ from __future__ import annotations
 import re
 
 _POWER = re.compile(r"a\^(\d+)")
+#: statistics named without their quantity (``holding_forces_pN/median``): said of the group
+_STATISTICS = {"median": "median", "mean": "mean", "max": "largest value", "min": "smallest value",
+               "q16": "16th percentile", "q84": "84th percentile", "q25": "25th percentile",
+               "q75": "75th percentile"}
 
 #: unit suffix of a key → (UDUNITS unit, the unit as printed); longer suffixes first
 UNIT_SUFFIXES = (("_pN_per_um", "pN/um", "pN/μm"), ("_n_per_m", "N/m", "N/m"),
@@ -202,7 +206,7 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "max_abs_difference": ("1", "(unit of the function)"), "max_rel_difference": ("1", "largest |difference| relative to the reference value"),
     "rms_difference": ("1", "(unit of the function)"),
     "slope": ("1", None), "tol": ("1", "tolerance"),
-    "uncertainty": ("1", None), "uncertainty_tb": ("1", None), "uncertainty_tt": ("1", None),
+    "uncertainty": ("1", None),
     "shear_rate_tb": ("1", "reduced shear rate of the tumbling boundary"),
     "shear_rate_tt": ("1", "reduced shear rate of the tank-treading boundary"),
     # the calibration's material parameters (spec 0) and what it reports of F2 and the holds (issue 20)
@@ -282,6 +286,30 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "bond_muR0sq": ("mu R0^2", "bond-energy part of the barrier"),
     "local_area_muR0sq": ("mu R0^2", "local-area-energy part of the barrier"),
     "total_muR0sq": ("mu R0^2", "the barrier: bond + bending + local-area parts"),
+    # the mesh's quality record (mesh_sim.mesh) and its rest state (mesh_sim.rest_state)
+    "n_faces": ("1", "number of mesh triangles"), "n_edges": ("1", "number of mesh edges"),
+    "n_obtuse": ("1", "number of triangles with an angle above 90 degrees"),
+    "mean_angle_deg": ("degree", "mean triangle angle of the mesh"),
+    "edge_mean_um": ("um", "mean edge length"), "edge_min_um": ("um", "shortest edge length"),
+    "edge_max_um": ("um", "longest edge length"),
+    "edge_rel_std": ("1", "standard deviation of the edge lengths over their mean"),
+    "edge_max_over_min": ("1", "longest over shortest edge length"),
+    "rest_elastic_energy_pNum": ("pN um", "elastic energy of the rest state against its stress-free reference "
+                                          "(bond + local area; 0 when stress-free)"),
+    "rest_max_bond_strain": ("1", "largest bond strain |r/r0 - 1| of the rest state"),
+    "rest_max_residual_force_pN": ("pN", "largest residual force of the rest state's last relaxation"),
+    "free_energy_pNum": ("pN um", "free energy F of the state"),
+    "R0_um": ("um", "radius R0 of the sphere of the cell's area, sqrt(S/(4 pi))"),
+    "energy_unit_pNum": ("pN um", "the energy unit mu R0^2 = mu S/(4 pi)"),
+    "energy_unit_J": ("J", "the energy unit mu R0^2 = mu S/(4 pi)"),
+    # the reduced model's regime boundaries (reduced_model.regime_transitions) and grids
+    "inferred": ("1", "whether the point's regime was taken from its settled cell's corners (not computed)"),
+    "shear_rate_tb_per_s": ("1/s", "shear rate gamma_dot of the tumbling boundary"),
+    "shear_rate_tt_per_s": ("1/s", "shear rate gamma_dot of the tank-treading boundary"),
+    "uncertainty_tb": ("1", "uncertainty of shear_rate_tb: tol + the shift of a 100x looser integration"),
+    "uncertainty_tt": ("1", "uncertainty of shear_rate_tt: tol + the shift of a 100x looser integration"),
+    "f_phi_per_gamma": ("1", "rotation frequency of phi, " + _F),
+    "f_theta_per_gamma": ("1", "rotation frequency of theta, " + _F),
 }
 
 #: keys whose unit is that of the fitted function they belong to: inside a dict with a
@@ -382,6 +410,10 @@ CONTEXT_QUANTITIES: dict[tuple[str, str], tuple[str, str | None]] = {
                                                         "state's alpha13"),
     **{("x3_axis_thickness_um", h): ("um", f"thickness along x2 on the x3 axis at x3 = {h} um")
        for h in ("0", "1", "2")},
+    **{(kind, "slope"): ("1", "d(max G)/d gamma_dot* at the boundary (propagates the integration error)")
+       for kind in ("TB", "TT")},
+    **{(kind, "uncertainty"): ("1", "uncertainty of the boundary's reduced shear rate: tol + the shift "
+                                    "of a 100x looser integration") for kind in ("TB", "TT")},
     ("F2_window", "n_states"): ("1", "number of valid pi/2 states in the F2 window"),
     ("F2_window", "n_marked"): ("1", "number of states in the F2 window whose holds exceed the share limit"),
     **{(g, f): ("1", f"number of {f} states {w}") for g, w in (("n_states", "computed"), ("n_fitted", "fitted"),
@@ -432,6 +464,10 @@ def describe(key: str, context=()) -> tuple[str, str | None]:
             return hit
     if key in QUANTITIES:
         return QUANTITIES[key]
+    context = tuple(context)
+    named = [str(g) for g in context if not str(g).isdigit()]
+    if key in _STATISTICS and named:     # holding_forces_pN/median: a statistic of the group's values
+        return "", f"{_STATISTICS[key]} of {named[-1]}"
     power = _POWER.fullmatch(key)
     if power:                         # a fit's ``coefficients/a^k``: the unit is the fit's (inherited)
         return "", f"coefficient of alpha13^{power.group(1)} of the fit"

@@ -54,10 +54,14 @@ DESCRIBED = [
     'stages/potentials/parameters/summary/n_fitted/phi0',
     'stages/potentials/parameters/summary/n_fitted/phi90',
     'stages/potentials/parameters/n_vertices',
+    'stages/sweep_calibrated/inferred',
     'stages/trajectory_calibrated/runs/run_0/classification/f_phi_per_tau',
     'stages/potentials/parameters/summary/displacement_zero_crossing/separation_um',
+    'stages/potentials/parameters/summary/holding_forces_pN/median',
     'stages/potentials/parameters/summary/turned_body/body/x3_axis_thickness_um/1',
     'stages/potentials/parameters/summary/turned_body/body/x3_axis_thickness_um/2',
+    'stages/transitions/points/point_0/TB/slope',
+    'stages/transitions/points/point_0/TB/uncertainty',
     'stages/potentials/equilibria/phi0/converged',
     'stages/potentials/equilibria/phi0/cup',
     'stages/potentials/equilibria/phi0/fitted',
@@ -81,9 +85,17 @@ DESCRIBED = [
     'stages/potentials/parameters/summary/turned_body/body/x3_axis_thickness_um/0',
     'stages/sweep_calibrated/point_shear_rate_per_s',
     'stages/trajectory_calibrated/runs/run_0/classification/f_theta_per_tau',
+    'stages/transitions/shear_rate_tb_per_s',
+    'stages/comparison/result/calibrated/points/0/f_phi_per_gamma',
+    'stages/comparison/result/calibrated/points/0/f_theta_per_gamma',
     'stages/trajectory_calibrated/runs/run_0/point/shear_rate_per_s',
+    'stages/transitions/shear_rate_tt_per_s',
     'stages/potentials/parameters/bending_rigidity_pNum',
     'stages/potentials/parameters/shear_modulus_pN_per_um',
+    'stages/potentials/parameters/summary/R0_um',
+    'stages/potentials/parameters/summary/energy_unit_J',
+    'stages/potentials/parameters/summary/energy_unit_pNum',
+    'stages/potentials/parameters/summary/holding_forces_pN/max',
     'stages/potentials/parameters/summary/holds_budget/largest_hold_pN',
     'stages/potentials/parameters/summary/holds_budget/mirror_release/n_scanned',
     'stages/potentials/parameters/summary/holds_budget/mirror_release/offsets_um',
@@ -95,6 +107,21 @@ DESCRIBED = [
     'stages/potentials/parameters/summary/quarter_turn_zero_force/barrier_split/bond_muR0sq',
     'stages/potentials/parameters/summary/quarter_turn_zero_force/barrier_split/local_area_muR0sq',
     'stages/potentials/parameters/summary/quarter_turn_zero_force/barrier_split/total_muR0sq',
+    'stages/potentials/parameters/summary/rest/edge_max_over_min',
+    'stages/potentials/parameters/summary/rest/edge_max_um',
+    'stages/potentials/parameters/summary/rest/edge_mean_um',
+    'stages/potentials/parameters/summary/rest/edge_min_um',
+    'stages/potentials/parameters/summary/rest/edge_rel_std',
+    'stages/potentials/parameters/summary/rest/free_energy_pNum',
+    'stages/potentials/parameters/summary/rest/mean_angle_deg',
+    'stages/potentials/parameters/summary/rest/n_edges',
+    'stages/potentials/parameters/summary/rest/n_faces',
+    'stages/potentials/parameters/summary/rest/n_obtuse',
+    'stages/potentials/parameters/summary/rest/rest_elastic_energy_pNum',
+    'stages/potentials/parameters/summary/rest/rest_max_bond_strain',
+    'stages/potentials/parameters/summary/rest/rest_max_residual_force_pN',
+    'stages/transitions/uncertainty_tb',
+    'stages/transitions/uncertainty_tt',
     'stages/trajectory_calibrated/runs/run_0/t_seconds',
 ]
 
@@ -109,3 +136,9 @@ def test_key_has_a_description_in_its_place(path):
 def test_polynomial_coefficients_say_their_power():
     for k in range(5):
         assert describe(f"a^{k}", ("fits", "F1", "coefficients"))[1] == f"coefficient of alpha13^{k} of the fit"
+
+
+def test_a_statistic_names_its_group_not_a_list_index():
+    assert describe("median", ("summary", "holding_forces_pN"))[1] == "median of holding_forces_pN"
+    assert describe("median", ("tank_treading", "0", "f_over_shear_rate"))[1] == "median of f_over_shear_rate"
+    assert describe("max", ("tank_treading", "0"))[1] == "largest value of tank_treading"
