@@ -32,6 +32,8 @@ from __future__ import annotations
 
 import re
 
+from pipeline._quantities_calibration import CALIBRATION_CONTEXT, CALIBRATION_QUANTITIES
+
 _POWER = re.compile(r"a\^(\d+)")
 #: statistics named without their quantity (``holding_forces_pN/median``): said of the group
 _STATISTICS = {"median": "median", "mean": "mean", "max": "largest value", "min": "smallest value",
@@ -236,72 +238,7 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "bond_fraction": ("1", "share of the barrier that is bond energy"),
     "bending_fraction": ("1", "share of the barrier that is bending energy"),
     "local_area_fraction": ("1", "share of the barrier that is local-area energy"),
-    # a calibration state's pull, holds and shape (pipeline.calibration.holds, mesh_sim.constraints)
-    "force_pN": ("pN", "pulling force f on the state's pulled patches"),
-    "separation_um": ("um", "separation d of the pulled patches"),
-    "max_holding_force_pN": ("pN", "largest holding force of the state's constraints (mirror, tracers, axis)"),
-    "hold_mirror_pN": ("pN", "holding force of the mirror constraint"),
-    "hold_tracers_pN": ("pN", "holding force of the phase tracers"),
-    "hold_axis_pN": ("pN", "holding force on the axis"),
-    "mirror_holding_force_pN": ("pN", "holding force of the mirror constraint"),
-    "offset_um": ("um", "offset of the mirror plane from the state's, along its normal"),
-    "holding_force_norm_pN": ("pN", "norm of the constraint's holding force (stiffness times its residual)"),
-    "residual_um": ("um", "distance by which the constraint is not met (the held point from its plane, axis or point)"),
-    "stiffness_pN_per_um": ("pN/um", "stiffness of the mirror hold at this softening step"),
-    "L1_um": ("um", "extent of the cell along x1 (of its vertices)"),
-    "L2_um": ("um", "extent of the cell along x2 (of its vertices)"),
-    "L3_um": ("um", "extent of the cell along x3 (of its vertices)"),
-    "energy_J": ("J", "free energy F of the state"), "energy_muR0sq": ("mu R0^2", "free energy F of the state"),
-    "n_states": ("1", "number of states"), "n_valid": ("1", "number of valid states (passing the branch checks)"),
-    "n_marked": ("1", "number of states whose holds exceed the share limit of the pull"),
-    "last_valid_alpha13": ("1", "alpha13 of the path's farthest valid state"),
-    "last_valid_force_pN": ("pN", "pulling force of the path's farthest valid state"),
-    "last_valid_separation_um": ("um", "patch separation of the path's farthest valid state"),
-    "first_invalid_alpha13": ("1", "alpha13 of the path's first invalid state"),
-    "first_invalid_force_pN": ("pN", "pulling force of the path's first invalid state"),
-    "first_invalid_separation_um": ("um", "patch separation of the path's first invalid state"),
-    "first_invalid_energy_muR0sq": ("mu R0^2", "free energy F of the path's first invalid state"),
-    "data_alpha13_range": ("1", "alpha13 span of the data the fit saw"),
-    "range_tolerance": ("", "tolerance that set the fit's alpha13_range: 3 times its RMS residual "
-                            "(in the function's unit, or a fraction under the relative range_rule)"),
-    "n_points": ("1", "number of data points of the fit or comparison"),
-    "max_abs_vs_pi2_data_muR0sq": ("mu R0^2", "largest |F2 line - F2 data| over the pi/2 states with F2 data"),
-    "max_abs_vs_pi2_data_at_alpha13": ("1", "alpha13 of the largest |F2 line - F2 data|"),
-    "rms_vs_pi2_data_all_muR0sq": ("mu R0^2", "RMS of F2 line - F2 data over every pi/2 state with F2 data"),
-    "centre_thickness_um": ("um", "thickness along x2 at the centre of the mid-section x3 = 0"),
-    "width_x1_um": ("um", "extent along x1 of the mid-section x3 = 0"),
-    "width_x2_um": ("um", "extent along x2 of the mid-section x3 = 0"),
-    "area_um2": ("um^2", "membrane area"), "volume_um3": ("um^3", "cell volume"),
-    "min_angle_deg": ("degree", "smallest triangle angle of the mesh"),
-    "max_angle_deg": ("degree", "largest triangle angle of the mesh"),
-    "n_vertices": ("1", "number of mesh vertices"),
-    "largest_hold_pN": ("pN", "largest holding force over the valid pi/2 states"),
-    "n_scanned": ("1", "number of pi/2 states whose mirror offset was scanned"),
-    "offsets_um": ("um", "mirror-plane offsets scanned, relative to each state's plane"),
-    "softest_on_branch_pN_per_um": ("pN/um", "softest mirror stiffness at which the state stays on its branch"),
-    "leaves_branch_at_pN_per_um": ("pN/um", "mirror stiffness at which the state leaves its branch (NaN: never)"),
-    "energy_tol_pNum": ("pN um", "a free-energy drop below the stiff state's larger than this is a snap"),
-    "shear_modulus_pN_per_um": ("pN/um", "shear modulus mu"), "bending_rigidity_pNum": ("pN um", "bending rigidity kappa"),
-    "bending_muR0sq": ("mu R0^2", "bending-energy part of the barrier"),
-    "bond_muR0sq": ("mu R0^2", "bond-energy part of the barrier"),
-    "local_area_muR0sq": ("mu R0^2", "local-area-energy part of the barrier"),
-    "total_muR0sq": ("mu R0^2", "the barrier: bond + bending + local-area parts"),
-    # the mesh's quality record (mesh_sim.mesh) and its rest state (mesh_sim.rest_state)
-    "n_faces": ("1", "number of mesh triangles"), "n_edges": ("1", "number of mesh edges"),
-    "n_obtuse": ("1", "number of triangles with an angle above 90 degrees"),
-    "mean_angle_deg": ("degree", "mean triangle angle of the mesh"),
-    "edge_mean_um": ("um", "mean edge length"), "edge_min_um": ("um", "shortest edge length"),
-    "edge_max_um": ("um", "longest edge length"),
-    "edge_rel_std": ("1", "standard deviation of the edge lengths over their mean"),
-    "edge_max_over_min": ("1", "longest over shortest edge length"),
-    "rest_elastic_energy_pNum": ("pN um", "elastic energy of the rest state against its stress-free reference "
-                                          "(bond + local area; 0 when stress-free)"),
-    "rest_max_bond_strain": ("1", "largest bond strain |r/r0 - 1| of the rest state"),
-    "rest_max_residual_force_pN": ("pN", "largest residual force of the rest state's last relaxation"),
-    "free_energy_pNum": ("pN um", "free energy F of the state"),
-    "R0_um": ("um", "radius R0 of the sphere of the cell's area, sqrt(S/(4 pi))"),
-    "energy_unit_pNum": ("pN um", "the energy unit mu R0^2 = mu S/(4 pi)"),
-    "energy_unit_J": ("J", "the energy unit mu R0^2 = mu S/(4 pi)"),
+    **CALIBRATION_QUANTITIES,
     # the reduced model's regime boundaries (reduced_model.regime_transitions) and grids
     "inferred": ("1", "whether the point's regime was taken from its settled cell's corners (not computed)"),
     "shear_rate_tb_per_s": ("1/s", "shear rate gamma_dot of the tumbling boundary"),
@@ -310,6 +247,8 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "uncertainty_tt": ("1", "uncertainty of shear_rate_tt: tol + the shift of a 100x looser integration"),
     "f_phi_per_gamma": ("1", "rotation frequency of phi, " + _F),
     "f_theta_per_gamma": ("1", "rotation frequency of theta, " + _F),
+    "F2_points_with_extrapolated_F1": ("1", "number of fitted pi/2 states outside the data range of F1 "
+                                            "(their F2 data use an extrapolated F1)"),
 }
 
 #: keys whose unit is that of the fitted function they belong to: inside a dict with a
@@ -395,30 +334,15 @@ CONTEXT_QUANTITIES: dict[tuple[str, str], tuple[str, str | None]] = {
     ("fits", "covariance"): ("", "covariance of the coefficients (unit of the fit, squared)"),
     ("mesh", "r0"): ("um", "rest length of each bond"),
     **{("equilibria", k): v for k, v in _EQUILIBRIA.items()},
-    # the calibration summary (pipeline.calibration.*): what a key means in its group
-    **{(g, "energy_muR0sq"): ("mu R0^2", "minimum of F1 + F2 over alpha13")
-       for g in ("min_F1_plus_F2", "calibrated_min_F1_plus_F2", "fixed_fits_min_F1_plus_F2")},
-    **{(g, "alpha13"): ("1", "alpha13 of the minimum of F1 + F2")
-       for g in ("min_F1_plus_F2", "calibrated_min_F1_plus_F2", "fixed_fits_min_F1_plus_F2")},
-    ("largest_release", "force_pN"): ("pN", "pulling force of the state with the largest mirror release"),
-    ("largest_release", "offset_um"): ("um", "mirror-plane offset of the largest release (lowest energy change)"),
-    ("curve_sd_at_alpha13", "alpha13_0"): ("1", "alpha13 = 0, where the F2 curve's standard deviation is given"),
-    ("curve_sd_at_alpha13", "zero_force_state"): ("1", "alpha13 of the pi/2 zero-force state, where the F2 "
-                                                       "curve's standard deviation is given"),
-    ("curve_sd_muR0sq", "alpha13_0"): ("mu R0^2", "standard deviation of the F2 curve at alpha13 = 0"),
-    ("curve_sd_muR0sq", "zero_force_state"): ("mu R0^2", "standard deviation of the F2 curve at the zero-force "
-                                                        "state's alpha13"),
-    **{("x3_axis_thickness_um", h): ("um", f"thickness along x2 on the x3 axis at x3 = {h} um")
-       for h in ("0", "1", "2")},
+    **CALIBRATION_CONTEXT,
     **{(kind, "slope"): ("1", "d(max G)/d gamma_dot* at the boundary (propagates the integration error)")
        for kind in ("TB", "TT")},
     **{(kind, "uncertainty"): ("1", "uncertainty of the boundary's reduced shear rate: tol + the shift "
                                     "of a 100x looser integration") for kind in ("TB", "TT")},
-    ("F2_window", "n_states"): ("1", "number of valid pi/2 states in the F2 window"),
-    ("F2_window", "n_marked"): ("1", "number of states in the F2 window whose holds exceed the share limit"),
-    **{(g, f): ("1", f"number of {f} states {w}") for g, w in (("n_states", "computed"), ("n_fitted", "fitted"),
-                                                              ("n_metastable", "marked metastable"))
-       for f in ("phi0", "phi90")},
+    # a population's distributions (pipeline.experiments.population.distribution_summary)
+    **{(q, k): v for q in ("tau_tb_Pa", "tau_tt_Pa", "shear_rate_tb_per_s", "shear_rate_tt_per_s",
+                           "f_over_shear_rate", "theta_mean_deg", "theta_amplitude_deg")
+       for k, v in (("quantiles", ("", "quantiles at 2.5, 16, 50, 84, 97.5 % of the finite values")),)},
 }
 
 #: the model's own units (not SI; :func:`file_units`)
