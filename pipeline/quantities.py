@@ -30,6 +30,16 @@ scenes write known.
 """
 from __future__ import annotations
 
+import re
+
+from pipeline._quantities_calibration import CALIBRATION_CONTEXT, CALIBRATION_QUANTITIES
+
+_POWER = re.compile(r"a\^(\d+)")
+#: statistics named without their quantity (``holding_forces_pN/median``): said of the group
+_STATISTICS = {"median": "median", "mean": "mean", "max": "largest value", "min": "smallest value",
+               "q16": "16th percentile", "q84": "84th percentile", "q25": "25th percentile",
+               "q75": "75th percentile"}
+
 #: unit suffix of a key → (UDUNITS unit, the unit as printed); longer suffixes first
 UNIT_SUFFIXES = (("_pN_per_um", "pN/um", "pN/μm"), ("_n_per_m", "N/m", "N/m"),
                  ("_rev_per_s", "1/s", "rev/s"), ("_per_s", "1/s", "1/s"), ("_mpas", "mPa s", "mPa·s"), ("_Pa", "Pa", "Pa"),
@@ -119,7 +129,7 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "extrapolated_shear_rates": ("1", "reduced shear rates outside the fitted alpha13 range"),
     "ratio_to_fixed_fits": ("1", None), "range": ("1", "alpha13 range compared over"),
     "largest_step_mismatch": ("mu R0^2", "largest mismatch of energy change and work over one step"),
-    "energy_change": ("mu R0^2", None), "cup_threshold": ("1", None),
+    "energy_change": ("mu R0^2", None), "cup_threshold": ("1", "a state is a cup above this |asymmetry|"),
     "already_done": ("1", "points already computed"), "computed": ("1", "points computed"),
     "points": ("1", "number of points"), "f_grid_points": ("1", None),
     "F2_points_with_extrapolated_F1": ("1", None),
@@ -129,7 +139,7 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "counts": ("1", "cells per histogram bin"), "bin_edges": ("", "histogram bin edges (unit of the quantity)"),
     "group_conditions": ("mPa s; 1/s", "per measured group: outer viscosity eta0 (mPa s) and shear rate "
                                        "gamma_dot (1/s), one row each"),
-    "reasons": ("1", None), "overridden": ("1", None), "snaps": ("1", None),
+    "reasons": ("1", "reasons the state failed its checks (empty: none)"), "overridden": ("1", None), "snaps": ("1", None),
     # calibration: fitted functions of alpha13 (spec 2.4)
     "F1": ("mu R0^2", "free energy at phi = 0"), "F2": ("mu R0^2", "free-energy increase at phi = pi/2"),
     "f2": ("1", "shape factor f2(alpha13)"), "f3": ("1", "shape factor f3(alpha13)"),
@@ -140,12 +150,13 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "delta_E_int": ("mu R0^2", "internal-energy change along the path"),
     "work_spline": ("mu R0^2", "work of the bead forces (spline quadrature)"),
     "work_trapezoid": ("mu R0^2", "work of the bead forces (trapezoidal quadrature)"),
-    "discrepancy_E_int": ("mu R0^2", None), "discrepancy_F": ("mu R0^2", None),
-    "discrepancy_F_trapezoid": ("mu R0^2", None), "relative": ("1", "relative discrepancy"),
-    "relative_discrepancy_F": ("1", None),
+    "discrepancy_E_int": ("mu R0^2", "internal-energy change minus the work of the bead forces (spline)"),
+    "discrepancy_F": ("mu R0^2", "free-energy change minus the work of the bead forces (spline)"),
+    "discrepancy_F_trapezoid": ("mu R0^2", "free-energy change minus the work of the bead forces (trapezoidal)"), "relative": ("1", "relative discrepancy"),
+    "relative_discrepancy_F": ("1", "discrepancy_F over the largest |F - F(start)| along the path"),
     "calibrated_there": ("1", "calibrated value at the worst alpha13 (unit of the function)"),
     "fixed_there": ("1", "fixed-fit value at the worst alpha13 (unit of the function)"),
-    "check": ("1", None), "at_alpha13": ("1", "alpha13 where the difference is largest"),
+    "check": ("1", "largest difference of the two curves over the range (max_curve_difference; unit of the function)"), "at_alpha13": ("1", "alpha13 where the difference is largest"),
     # the mesh (spec 2.2)
     "mu": ("pN/um", "shear modulus"), "kappa": ("pN um", "bending rigidity"), "k2": ("1", "bond nonlinearity"),
     "k_area": ("pN/um", "global area penalty"), "k_local": ("pN/um", "local area penalty"),
@@ -154,7 +165,7 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "reduced_volume": ("1", "reduced volume V/(4 pi R0^3/3)"),
     "area_rel_dev": ("1", "relative deviation of the area from S"),
     "volume_rel_dev": ("1", "relative deviation of the volume from V0"),
-    "asymmetry": ("1", None), "section_anisotropy": ("1", None), "round_anisotropy": ("1", None),
+    "asymmetry": ("1", "up-down asymmetry: x2 offset of the face patches' midpoint over L2"), "section_anisotropy": ("1", None), "round_anisotropy": ("1", None),
     "a1_over_a2": ("1", None), "edge_max_over_min": ("1", None), "edge_rel_std": ("1", None),
     "euler_number": ("1", "Euler characteristic V - E + F"), "rest_max_bond_strain": ("1", None),
     "pulled_extreme_fraction_minus": ("1", None), "pulled_extreme_fraction_plus": ("1", None),
@@ -164,7 +175,7 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "first_invalid_alpha13": ("1", None), "last_valid_alpha13": ("1", None),
     "mode": ("1", "code of the protocol's mode"), "path": ("1", "index of the protocol path"),
     "thin_axis": ("1", "index of the thinnest axis"), "seed": ("1", "random seed"),
-    "scale": ("1", None), "b0": ("um", None), "b1": ("um", None), "b2": ("um", None),
+    "scale": ("1", "largest |dF/dalpha13| of the work data compared (unit of the function)"), "b0": ("um", None), "b1": ("um", None), "b2": ("um", None),
     # the membrane in flow (issue 22: mesh_sim.flow_run, pipeline.flow_study, the mesh_flow_* scenes)
     "rest_rms_area_strain": ("1", "RMS local area strain of the rest state"),
     "rest_rms_bond_strain": ("1", "RMS bond strain of the rest state"),
@@ -194,10 +205,10 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "rms_residual": ("1", "RMS residual of the fit (unit of the function)"),
     "coefficients_lowest_power_first": ("1", "polynomial coefficients (unit of the function)"),
     "values": ("1", "polynomial coefficients, lowest power first (unit of the function)"),
-    "max_abs_difference": ("1", "(unit of the function)"), "max_rel_difference": ("1", None),
+    "max_abs_difference": ("1", "(unit of the function)"), "max_rel_difference": ("1", "largest |difference| relative to the reference value"),
     "rms_difference": ("1", "(unit of the function)"),
     "slope": ("1", None), "tol": ("1", "tolerance"),
-    "uncertainty": ("1", None), "uncertainty_tb": ("1", None), "uncertainty_tt": ("1", None),
+    "uncertainty": ("1", None),
     "shear_rate_tb": ("1", "reduced shear rate of the tumbling boundary"),
     "shear_rate_tt": ("1", "reduced shear rate of the tank-treading boundary"),
     # the calibration's material parameters (spec 0) and what it reports of F2 and the holds (issue 20)
@@ -227,6 +238,17 @@ QUANTITIES: dict[str, tuple[str, str | None]] = {
     "bond_fraction": ("1", "share of the barrier that is bond energy"),
     "bending_fraction": ("1", "share of the barrier that is bending energy"),
     "local_area_fraction": ("1", "share of the barrier that is local-area energy"),
+    **CALIBRATION_QUANTITIES,
+    # the reduced model's regime boundaries (reduced_model.regime_transitions) and grids
+    "inferred": ("1", "whether the point's regime was taken from its settled cell's corners (not computed)"),
+    "shear_rate_tb_per_s": ("1/s", "shear rate gamma_dot of the tumbling boundary"),
+    "shear_rate_tt_per_s": ("1/s", "shear rate gamma_dot of the tank-treading boundary"),
+    "uncertainty_tb": ("1", "uncertainty of shear_rate_tb: tol + the shift of a 100x looser integration"),
+    "uncertainty_tt": ("1", "uncertainty of shear_rate_tt: tol + the shift of a 100x looser integration"),
+    "f_phi_per_gamma": ("1", "rotation frequency of phi, " + _F),
+    "f_theta_per_gamma": ("1", "rotation frequency of theta, " + _F),
+    "F2_points_with_extrapolated_F1": ("1", "number of fitted pi/2 states outside the data range of F1 "
+                                            "(their F2 data use an extrapolated F1)"),
 }
 
 #: keys whose unit is that of the fitted function they belong to: inside a dict with a
@@ -285,6 +307,13 @@ _EQUILIBRIA: dict[str, tuple[str, str]] = {
     "hold_tracers_pN": ("pN", "holding force of the phase tracers"), "hold_axis_pN": ("pN", "holding force on the axis"),
     "f2_direct": ("1", "f2 of the ellipsoid with the state's L1, L2, L3"),
     "f3_direct": ("1", "f3 of the ellipsoid with the state's L1, L2, L3"),
+    "asymmetry": ("1", "up-down asymmetry: x2 offset of the face patches' midpoint over L2"),
+    "cup": ("1", "whether the state is a cup (|asymmetry| above the cup threshold)"),
+    "converged": ("1", "whether the minimisation converged"),
+    "valid": ("1", "whether the state passed the branch checks"),
+    "fitted": ("1", "whether the state is in the data the fits saw"),
+    "metastable": ("1", "whether the state is marked metastable (metastable_tol)"),
+    "holds_exceed_share": ("1", "whether the holds exceed the share limit of the pull"),
 }
 
 #: (enclosing group, key) → (unit, long name): what a key means inside that group, where it
@@ -305,6 +334,15 @@ CONTEXT_QUANTITIES: dict[tuple[str, str], tuple[str, str | None]] = {
     ("fits", "covariance"): ("", "covariance of the coefficients (unit of the fit, squared)"),
     ("mesh", "r0"): ("um", "rest length of each bond"),
     **{("equilibria", k): v for k, v in _EQUILIBRIA.items()},
+    **CALIBRATION_CONTEXT,
+    **{(kind, "slope"): ("1", "d(max G)/d gamma_dot* at the boundary (propagates the integration error)")
+       for kind in ("TB", "TT")},
+    **{(kind, "uncertainty"): ("1", "uncertainty of the boundary's reduced shear rate: tol + the shift "
+                                    "of a 100x looser integration") for kind in ("TB", "TT")},
+    # a population's distributions (pipeline.experiments.population.distribution_summary)
+    **{(q, k): v for q in ("tau_tb_Pa", "tau_tt_Pa", "shear_rate_tb_per_s", "shear_rate_tt_per_s",
+                           "f_over_shear_rate", "theta_mean_deg", "theta_amplitude_deg")
+       for k, v in (("quantiles", ("", "quantiles at 2.5, 16, 50, 84, 97.5 % of the finite values")),)},
 }
 
 #: the model's own units (not SI; :func:`file_units`)
@@ -350,6 +388,13 @@ def describe(key: str, context=()) -> tuple[str, str | None]:
             return hit
     if key in QUANTITIES:
         return QUANTITIES[key]
+    context = tuple(context)
+    named = [str(g) for g in context if not str(g).isdigit()]
+    if key in _STATISTICS and named:     # holding_forces_pN/median: a statistic of the group's values
+        return "", f"{_STATISTICS[key]} of {named[-1]}"
+    power = _POWER.fullmatch(key)
+    if power:                         # a fit's ``coefficients/a^k``: the unit is the fit's (inherited)
+        return "", f"coefficient of alpha13^{power.group(1)} of the fit"
     if key.startswith("point_"):      # before the suffixes: point_shear_rate_per_s is shear_rate_per_s
         return describe(key[len("point_"):], context)
     for suffix, unit, _ in UNIT_SUFFIXES:
