@@ -221,7 +221,7 @@ def draw_figures(ctx, folder: Path, written: list) -> None:
                                 r"$f_\theta/(f_\theta+f_\phi)$ (0: TT, 1: TB)", "rotation_number")
             if "frequencies" in plots:
                 fig_map_values(ctx, folder, written, n, t, "f_theta",
-                                r"$f_\theta/\dot\gamma$", "f_theta")
+                                r"$f_\theta/\dot\gamma$ (half-turns of $\theta$ per unit strain)", "f_theta")
     elif c == "transitions":
         _fig_transitions(ctx, folder, written)
     elif c == "lock_window":
