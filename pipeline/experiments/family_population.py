@@ -39,7 +39,8 @@ from pipeline.calibration.options import energy_unit_pNum
 from pipeline.experiments.cell_space import FamilyCellModel
 from pipeline.experiments.classified_surrogate import (SURROGATE_RTOL, classified_transition, design_nodes, polynomial_terms,
                                                        transition_branch)
-from pipeline.experiments.population import QUANTILE_LEVELS, distribution_summary, tank_treading_summaries
+from pipeline.experiments.population import (QUANTILE_LEVELS, distribution_summary, parse_named_sds,
+                                             tank_treading_summaries)
 from pipeline.experiments.predictions import search_status
 from pipeline.experiments.runners import LocalRunner
 from reduced_model.cycle_functions import MapSettings
@@ -71,27 +72,11 @@ def parse_family_spread(text) -> dict:
     number >= 0; the spreads of the fixed-set populations (eta_mb_ratio, barrier) are
     refused with the family's names."""
     accepted = ", ".join(FAMILY_SPREAD_PARAMETERS)
-    out = {}
-    for item in [s.strip() for s in str(text).split(",") if s.strip()]:
-        name, sep, value = (p.strip() for p in item.partition("="))
-        if name in ("barrier", "eta_mb_ratio"):
-            better = "kappa and sfs (the family computes the barrier)" if name == "barrier" else "eta_mb (N*s/m)"
-            raise ValueError(f"--spread {name}: a scale factor of the fixed-set populations; with a family give "
-                             f"{better}; accepted: {accepted}")
-        if name not in FAMILY_SPREAD_PARAMETERS:
-            raise ValueError(f"--spread {name!r}: unknown parameter; accepted: {accepted} (NAME=SD)")
-        if not sep:
-            raise ValueError(f"--spread {item!r}: give NAME=SD, e.g. {name}=0.2")
-        if name in out:
-            raise ValueError(f"--spread {name}: given twice")
-        try:
-            sd = float(value)
-        except ValueError:
-            sd = math.nan
-        if not (math.isfinite(sd) and sd >= 0):
-            raise ValueError(f"--spread {name}={value}: must be a finite number >= 0 (a standard deviation)")
-        out[name] = sd
-    return out
+    scale = "a scale factor of the fixed-set populations; with a family give"
+    refused = {"barrier": f"--spread barrier: {scale} kappa and sfs (the family computes the barrier); "
+                          f"accepted: {accepted}",
+               "eta_mb_ratio": f"--spread eta_mb_ratio: {scale} eta_mb (N*s/m); accepted: {accepted}"}
+    return parse_named_sds(text, FAMILY_SPREAD_PARAMETERS, refused)
 
 
 @dataclass
@@ -190,6 +175,11 @@ def search_coordinates(pop: FamilyPopulation, eta0: float) -> dict:
             "ln_eta_mb_star": np.log(v["eta_mb"] / (eta0 * 1e-3 * U.R0_M))}
 
 
+def _key(c: dict, kind: str) -> tuple:
+    """What a family search depends on: its coordinates (rounded to 1e-12) and the kind."""
+    return tuple(round(c[k], 12) for k in SEARCH_COORDINATES), kind
+
+
 class FamilySearches:
     """Direct transition searches of family cells at one η0 (mPa·s), each once (cached by
     the search coordinates, :data:`SEARCH_COORDINATES`, rounded to 1e-12): ``run(coords,
@@ -212,12 +202,12 @@ class FamilySearches:
         """γ̇* (nan: none or failed) of each cell given by its coordinates; status in
         ``self.status``. ``also``: the other kind searched in the same pool (not returned);
         ``hints``: expected γ̇* of each (:func:`~pipeline.experiments.predictions.search_one`)."""
-        keys = [(tuple(round(c[k], 12) for k in SEARCH_COORDINATES), kind) for c in coords]
+        keys = [_key(c, kind) for c in coords]
         hints = [None] * len(coords) if hints is None else [float(h) for h in hints]
         todo = {}
         for kinds in ([kind] if also is None else [kind, also]):
             for c, h in zip(coords, hints):
-                key = (tuple(round(c[k], 12) for k in SEARCH_COORDINATES), kinds)
+                key = _key(c, kinds)
                 if key not in self.cache and key not in todo:
                     todo[key] = (self.deformable(c), kinds, h if kinds == kind else None)
         if todo:
@@ -230,11 +220,11 @@ class FamilySearches:
         return np.array([self.cache[k] for k in keys])
 
     def statuses(self, coords, kind) -> list:
-        return [self.status[(tuple(round(c[k], 12) for k in SEARCH_COORDINATES), kind)] for c in coords]
+        return [self.status[_key(c, kind)] for c in coords]
 
     def branches(self, coords, kind) -> np.ndarray:
         """The branch of each (−1: not found; :func:`transition_branch`)."""
-        return np.array([self.branch[(tuple(round(c[k], 12) for k in SEARCH_COORDINATES), kind)] for c in coords])
+        return np.array([self.branch[_key(c, kind)] for c in coords])
 
 
 def _initial_count(dims: int) -> int:
@@ -274,8 +264,8 @@ def family_population_thresholds(pop: FamilyPopulation, outer_viscosity_mpas: fl
     rng = np.random.default_rng([int(pop.seed), 7])
     checks = sorted(rng.choice(n, min(int(check_samples), n), replace=False).tolist()) if dims else []
     nodes_z = design_nodes(len(dims), _initial_count(len(dims)), seed=int(pop.seed))
-    # every design node and checked cell, both transitions, in one pool: no core waits
-    first = [at(r) for r in nodes_z] + [at(z[i]) for i in checks]
+    # every design node, checked cell and the given cell, both transitions, in one pool: no core waits
+    first = [at(r) for r in nodes_z] + [at(z[i]) for i in checks] + [base_coords]
     searches.run(first, "TB", progress, also="TT")
 
     def search_for(kind):

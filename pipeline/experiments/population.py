@@ -63,35 +63,46 @@ SEARCH_DIMENSIONS = ("eta_in", "eta_mb_ratio", "barrier")
 KINDS = ("TB", "TT")
 
 
-def parse_spread(text) -> dict:
-    """'mu=0.2,eta_in=0.3,...' → {name: relative sd}; names not given have no spread.
-    ValueError (one line) for an unknown name, ``kappa``, a repeated name or a value that
-    is not a finite number >= 0."""
-    accepted = ", ".join(SPREAD_PARAMETERS)
+def parse_named_sds(text, accepted, refused=None, unit: str = "SD", meaning: str = "a standard deviation") -> dict:
+    """'NAME=SD,NAME=SD,...' → {name: sd} for names in ``accepted``; a name in ``refused``
+    raises its message. ValueError (one line) for an unknown or repeated name, an item
+    without '=', or a value that is not a finite number >= 0 (``meaning`` says what it is)."""
+    names = ", ".join(accepted)
     out = {}
     for item in [s.strip() for s in str(text).split(",") if s.strip()]:
         name, sep, value = (p.strip() for p in item.partition("="))
-        if name in ("kappa", "κ"):
-            raise ValueError("--spread kappa: κ changes F1 and F2 only through a new calibration: give "
-                             "--coefficients family (each cell's coefficients from the calibration family)")
-        if name == "sfs":
-            raise ValueError("--spread sfs: the stress-free shape changes the calibration: give --coefficients family")
-        if name not in SPREAD_PARAMETERS:
-            raise ValueError(f"--spread {name!r}: unknown parameter; accepted: {accepted} (NAME=REL, "
-                             f"relative standard deviations)")
+        if name in (refused or {}):
+            raise ValueError(refused[name])
+        if name not in accepted:
+            raise ValueError(f"--spread {name!r}: unknown parameter; accepted: {names} (NAME={unit})")
         if not sep:
-            raise ValueError(f"--spread {item!r}: give NAME=REL, e.g. {name}=0.2")
+            raise ValueError(f"--spread {item!r}: give NAME={unit}, e.g. {name}=0.2")
         if name in out:
             raise ValueError(f"--spread {name}: given twice")
         try:
-            rel = float(value)
+            sd = float(value)
         except ValueError:
-            rel = math.nan
-        if not (math.isfinite(rel) and rel >= 0):
-            raise ValueError(f"--spread {name}={value}: must be a finite number >= 0 (a relative "
-                             f"standard deviation)")
-        out[name] = rel
+            sd = math.nan
+        if not (math.isfinite(sd) and sd >= 0):
+            raise ValueError(f"--spread {name}={value}: must be a finite number >= 0 ({meaning})")
+        out[name] = sd
     return out
+
+
+#: what a fixed-set population refuses, and why (they change the calibration)
+_NEEDS_FAMILY = {
+    "kappa": "--spread kappa: κ changes F1 and F2 only through a new calibration: give --coefficients family "
+             "(each cell's coefficients from the calibration family)",
+    "sfs": "--spread sfs: the stress-free shape changes the calibration: give --coefficients family"}
+_NEEDS_FAMILY["κ"] = _NEEDS_FAMILY["kappa"]
+
+
+def parse_spread(text) -> dict:
+    """'mu=0.2,eta_in=0.3,...' → {name: relative sd}; names not given have no spread.
+    ValueError (one line) for an unknown name, ``kappa`` or ``sfs`` (they need a family),
+    a repeated name or a value that is not a finite number >= 0."""
+    return parse_named_sds(text, SPREAD_PARAMETERS, _NEEDS_FAMILY, "REL, relative standard deviations",
+                           "a relative standard deviation")
 
 
 @dataclass
@@ -514,7 +525,7 @@ def tank_treading_summaries(res: dict, rates, n: int) -> list[dict]:
     return out
 
 
-__all__ = ["Population", "parse_spread", "sample_population", "distribution_summary",
+__all__ = ["Population", "parse_spread", "parse_named_sds", "sample_population", "distribution_summary",
            "population_thresholds", "population_tank_treading", "tank_treading_summaries", "SPREAD_PARAMETERS", "DEFAULT_SPREAD",
            "DISTRIBUTIONS", "QUANTILE_LEVELS", "SEARCH_DIMENSIONS", "MAX_NORMAL_SPREAD", "KINDS",
            "LOG_COORDINATE", "EFFECTIVE_VISCOSITY_WEIGHT"]
