@@ -12,16 +12,19 @@ from pipeline.outputs import save_figure
 
 
 def thresholds_figure(result: dict, out_dir, scene: str = "rbcshear thresholds") -> list[Path]:
-    """τ_tb and τ_tt (Pa) against η0 (mPa·s), log–log; a missing value is left out."""
+    """τ_tb and τ_tt (Pa) against η0 (mPa·s), log–log, at the computed η0 (not joined); a
+    missing value is named in the corner."""
     fig = Figure(figsize=(5.6, 4.2))
     ax = fig.add_subplot()
     eta = np.asarray(result["outer_viscosity_mpas"], dtype=float)
-    curves = (("tau_tb_Pa", "o-", "τ_tb: the largest stress at which the cell tumbles"),
-              ("tau_tt_Pa", "s--", "τ_tt: the smallest stress at which it tank-treads"))
+    # the computed η0 only, not joined: τ_tt jumps where the onset leaves its pole for the
+    # high-shear branch (docs/experiments.md §9)
+    curves = (("tau_tb_Pa", dict(marker="v"), "τ_tb: the largest stress at which the cell tumbles"),
+              ("tau_tt_Pa", dict(marker="^", mfc="none"), "τ_tt: the smallest stress at which it tank-treads"))
     for key, style, label in curves:
         tau = np.array([np.nan if v is None else v for v in result[key]], dtype=float)
         ok = np.isfinite(tau)
-        ax.plot(eta[ok], tau[ok], style, label=label, ms=5, lw=1.4)
+        ax.plot(eta[ok], tau[ok], ls="none", label=label, ms=6, **style)
     none = [f"{e:g}" for e, v in zip(eta, result["tau_tt_Pa"]) if v is None]
     if none:
         ax.text(0.02, 0.02, f"no tank-treading found (γ̇* ≤ 10³) at η0 = {', '.join(none)} mPa·s",
@@ -33,7 +36,7 @@ def thresholds_figure(result: dict, out_dir, scene: str = "rbcshear thresholds")
     cell = result.get("cell", {})
     ax.set_title(f"{result.get('coefficients', '')}, {result.get('potential', '')}; "
                  f"η_in = {cell.get('inner_viscosity_mpas', float('nan')):g} mPa·s", fontsize=9)
-    ax.legend(fontsize=8, loc="best")
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
     ax.grid(True, which="both", alpha=0.3)
     return save_figure(fig, Path(out_dir) / "thresholds", scene)
 

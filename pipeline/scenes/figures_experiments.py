@@ -31,7 +31,10 @@ def fig_thresholds(ctx, folder: Path, written: list) -> None:
         eta = np.asarray(t["outer_viscosity_mpas"], dtype=float)
         for kind, marker in (("tb", "v"), ("tt", "^")):
             tau = np.array([np.nan if v is None else v for v in t[f"tau_{kind}_Pa"]], dtype=float)
-            ax.loglog(eta, tau, marker=marker, color=st["color"], ls=st["ls"],
+            # computed η0 only, not joined: τ_tt jumps where the onset leaves its pole for the
+            # high-shear branch (docs/experiments.md §9); a line would claim the values between
+            ax.loglog(eta, tau, marker=marker, ms=7, color=st["color"], ls="none",
+                      mfc=st["color"] if st["ls"] == "-" else "none",
                       label=f"{st['label']}: τ_{kind} ({'tumbling ends' if kind == 'tb' else 'tank-treading begins'})")
             gone = ~np.isfinite(tau)
             if gone.any():   # a threshold not found is marked where it is missing, not dropped
@@ -40,7 +43,8 @@ def fig_thresholds(ctx, folder: Path, written: list) -> None:
                         label=f"{st['label']}: τ_{kind} not found (missing) at this η0")
     ax.set_xlabel(r"outer viscosity $\eta_0$ (mPa·s)")
     ax.set_ylabel(r"threshold shear stress $\tau = \eta_0\dot\gamma$ (Pa)")
-    ax.set_title(f"thresholds (η_in = {ctx.scene.model.inner_viscosity:g} mPa·s)", fontsize=9)
+    ax.set_title(f"thresholds at the computed η0 (η_in = {ctx.scene.model.inner_viscosity:g} mPa·s; not joined: "
+                 f"τ_tt can jump between branches)", fontsize=9)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     fig.tight_layout()
