@@ -39,8 +39,8 @@ from pipeline.calibration.options import energy_unit_pNum
 from pipeline.experiments.cell_space import FamilyCellModel
 from pipeline.experiments.classified_surrogate import (SURROGATE_RTOL, classified_transition, design_nodes, polynomial_terms,
                                                        transition_branch)
-from pipeline.experiments.population import (QUANTILE_LEVELS, distribution_summary, parse_named_sds,
-                                             tank_treading_summaries)
+from pipeline.experiments.population import QUANTILE_LEVELS, distribution_summary, tank_treading_summaries
+from pipeline.experiments.spread_syntax import parse_named_sds
 from pipeline.experiments.predictions import search_status
 from pipeline.experiments.runners import LocalRunner
 from reduced_model.cycle_functions import MapSettings

@@ -45,6 +45,7 @@ from pipeline.experiments.cell import CellParameters
 from pipeline.experiments.classified_surrogate import SURROGATE_RTOL, classified_transition, transition_branch
 from pipeline.experiments.predictions import search_status
 from pipeline.experiments.runners import LocalRunner
+from pipeline.experiments.spread_syntax import parse_named_sds
 from pipeline.experiments.surrogate import SparseChebyshev
 from reduced_model.presets import sweep_accuracy_preset
 from reduced_model.cycle_functions import MapSettings
@@ -61,32 +62,6 @@ QUANTILE_LEVELS = (2.5, 16.0, 50.0, 84.0, 97.5)
 #: the parameters the transition searches depend on (μ and V* enter by exact scalings)
 SEARCH_DIMENSIONS = ("eta_in", "eta_mb_ratio", "barrier")
 KINDS = ("TB", "TT")
-
-
-def parse_named_sds(text, accepted, refused=None, unit: str = "SD", meaning: str = "a standard deviation") -> dict:
-    """'NAME=SD,NAME=SD,...' → {name: sd} for names in ``accepted``; a name in ``refused``
-    raises its message. ValueError (one line) for an unknown or repeated name, an item
-    without '=', or a value that is not a finite number >= 0 (``meaning`` says what it is)."""
-    names = ", ".join(accepted)
-    out = {}
-    for item in [s.strip() for s in str(text).split(",") if s.strip()]:
-        name, sep, value = (p.strip() for p in item.partition("="))
-        if name in (refused or {}):
-            raise ValueError(refused[name])
-        if name not in accepted:
-            raise ValueError(f"--spread {name!r}: unknown parameter; accepted: {names} (NAME={unit})")
-        if not sep:
-            raise ValueError(f"--spread {item!r}: give NAME={unit}, e.g. {name}=0.2")
-        if name in out:
-            raise ValueError(f"--spread {name}: given twice")
-        try:
-            sd = float(value)
-        except ValueError:
-            sd = math.nan
-        if not (math.isfinite(sd) and sd >= 0):
-            raise ValueError(f"--spread {name}={value}: must be a finite number >= 0 ({meaning})")
-        out[name] = sd
-    return out
 
 
 #: what a fixed-set population refuses, and why (they change the calibration)
@@ -525,7 +500,7 @@ def tank_treading_summaries(res: dict, rates, n: int) -> list[dict]:
     return out
 
 
-__all__ = ["Population", "parse_spread", "parse_named_sds", "sample_population", "distribution_summary",
+__all__ = ["Population", "parse_spread", "sample_population", "distribution_summary",
            "population_thresholds", "population_tank_treading", "tank_treading_summaries", "SPREAD_PARAMETERS", "DEFAULT_SPREAD",
            "DISTRIBUTIONS", "QUANTILE_LEVELS", "SEARCH_DIMENSIONS", "MAX_NORMAL_SPREAD", "KINDS",
            "LOG_COORDINATE", "EFFECTIVE_VISCOSITY_WEIGHT"]
